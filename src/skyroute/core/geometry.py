@@ -1,0 +1,517 @@
+"""Shapes of the world and their exact signed distances.
+
+Every shape is a frozen pydantic model (it is also the file format, see ``scenario.py``) with a
+vectorised ``sdf(points)``: the exact Euclidean signed distance in metres, negative inside, for an
+``(n, d)`` array of points. These analytic distances are the reference that FCL (``collision.py``) is
+tested against, and they are what the lattice and the optimiser use in their inner loops because they
+are about 100x cheaper per point than an FCL query.
+
+In 3D, planar shapes (circle-free: box with 2D corners, cylinder, prism, annulus) are extruded over
+``[z_min, z_max]``; a missing bound means the shape spans the whole height.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
+
+_INF = math.inf
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+# --------------------------------------------------------------------------------------------
+# Building blocks: exact 2D distances and extrusion.
+
+
+def _segments_distance_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points ``p`` (n, 2) to each segment ``a_k b_k`` (m, 2): returns (n, m)."""
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    ap = p[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("nmj,mj->nm", ap, ab) / denom, 0.0, 1.0)
+    d = ap - t[..., None] * ab[None]
+    return np.sqrt(np.einsum("nmj,nmj->nm", d, d))
+
+
+def polygon_sdf(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Signed distance of 2D points (n, 2) to a simple polygon (m, 2), negative inside."""
+    a = vertices
+    b = np.roll(vertices, -1, axis=0)
+    dist = _segments_distance_2d(p, a, b).min(axis=1)
+    # Crossing-number parity: a ray towards +x crosses an edge when the edge straddles the point's y.
+    py = p[:, 1:2]
+    px = p[:, 0:1]
+    ay, by = a[None, :, 1], b[None, :, 1]
+    straddle = (ay > py) != (by > py)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[None, :, 0] + (py - ay) * (b[None, :, 0] - a[None, :, 0]) / (by - ay)
+    inside = (np.count_nonzero(straddle & (px < x_cross), axis=1) % 2) == 1
+    return np.where(inside, -dist, dist)
+
+
+def _extrude(d2: np.ndarray, z: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
+    """Exact SDF of a planar SDF ``d2`` extruded over ``[z_min, z_max]`` (either bound may be infinite)."""
+    dz = np.maximum(z_min - z, z - z_max)
+    outside = np.hypot(np.maximum(d2, 0.0), np.maximum(dz, 0.0))
+    return np.minimum(np.maximum(d2, dz), 0.0) + outside
+
+
+def _as_points(points, dim: int) -> np.ndarray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim == 1:
+        p = p[None, :]
+    return p[:, :dim] if p.shape[1] >= dim else p
+
+
+# --------------------------------------------------------------------------------------------
+# Shapes.
+
+
+class Shape(_Model):
+    """Common interface: ``dim`` (2 or 3, or 0 for 'either'), ``sdf(points)``, ``aabb(zlim)``."""
+
+    name: str | None = None
+
+    def label(self, index: int | None = None) -> str:
+        kind = getattr(self, "type", "shape")
+        if self.name:
+            return f"{kind} '{self.name}'"
+        return f"{kind} #{index}" if index is not None else kind
+
+    @property
+    def dims(self) -> tuple[int, ...]:
+        """Dimensions of the worlds this shape may appear in."""
+        return (2, 3)
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise TypeError(f"{type(self).__name__} has no distance")
+
+    def aabb(self, dim: int, zlim: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+        raise TypeError(f"{type(self).__name__} has no bounding box")
+
+
+class Circle(Shape):
+    """A disc (2D): ``center`` [x, y] m, ``radius`` m."""
+
+    type: Literal["circle"] = "circle"
+    center: tuple[FiniteFloat, FiniteFloat]
+    radius: PositiveFloat
+
+    @property
+    def dims(self):
+        return (2,)
+
+    def sdf(self, points):
+        p = _as_points(points, 2)
+        return np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1) - self.radius
+
+    def aabb(self, dim, zlim):
+        c = np.asarray(self.center)
+        return c - self.radius, c + self.radius
+
+
+class Sphere(Shape):
+    """A ball (3D): ``center`` [x, y, z] m, ``radius`` m."""
+
+    type: Literal["sphere"] = "sphere"
+    center: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    radius: PositiveFloat
+
+    @property
+    def dims(self):
+        return (3,)
+
+    def sdf(self, points):
+        p = _as_points(points, 3)
+        return np.linalg.norm(p - np.asarray(self.center), axis=1) - self.radius
+
+    def aabb(self, dim, zlim):
+        c = np.asarray(self.center)
+        return c - self.radius, c + self.radius
+
+
+class Box(Shape):
+    """Axis-aligned box: ``min``, ``max`` corners (m). In 3D, 2D corners span the whole height."""
+
+    type: Literal["box"] = "box"
+    min: tuple[FiniteFloat, ...] = Field(min_length=2, max_length=3)
+    max: tuple[FiniteFloat, ...] = Field(min_length=2, max_length=3)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(self.min) != len(self.max):
+            raise ValueError("min and max must have the same number of coordinates")
+        if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ValueError(f"every min coordinate must be below max, got min={list(self.min)} max={list(self.max)}")
+        return self
+
+    def _corners(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = np.asarray(self.min, float), np.asarray(self.max, float)
+        if dim == 3 and lo.size == 2:
+            lo, hi = np.append(lo, -_INF), np.append(hi, _INF)
+        return lo, hi
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
+        dim = p.shape[1]
+        lo, hi = self._corners(dim)
+        q = np.maximum(lo - p, p - hi)  # per-axis signed excess; <= 0 inside along that axis
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        return outside + np.minimum(q.max(axis=1), 0.0)
+
+    def aabb(self, dim, zlim):
+        lo, hi = self._corners(dim)
+        if dim == 3:
+            lo, hi = lo.copy(), hi.copy()
+            lo[2], hi[2] = max(lo[2], zlim[0]), min(hi[2], zlim[1])
+        return lo, hi
+
+
+class Cylinder(Shape):
+    """Vertical cylinder (3D): ``center`` [x, y], ``radius``, ``z_min`` (default 0), ``z_max`` (default top)."""
+
+    type: Literal["cylinder"] = "cylinder"
+    center: tuple[FiniteFloat, FiniteFloat]
+    radius: PositiveFloat
+    z_min: FiniteFloat = 0.0
+    z_max: FiniteFloat | None = None
+
+    @property
+    def dims(self):
+        return (3,)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.z_max is not None and self.z_max <= self.z_min:
+            raise ValueError(f"z_max ({self.z_max}) must be above z_min ({self.z_min})")
+        return self
+
+    def sdf(self, points):
+        p = _as_points(points, 3)
+        d2 = np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1) - self.radius
+        return _extrude(d2, p[:, 2], self.z_min, _INF if self.z_max is None else self.z_max)
+
+    def aabb(self, dim, zlim):
+        c = np.asarray(self.center)
+        top = zlim[1] if self.z_max is None else self.z_max
+        return np.r_[c - self.radius, self.z_min], np.r_[c + self.radius, top]
+
+
+class Cone(Shape):
+    """Upright circular cone (3D), apex up: ``base`` [x, y, z] centre of the base disc, ``radius``, ``height`` (m)."""
+
+    type: Literal["cone"] = "cone"
+    base: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    radius: PositiveFloat
+    height: PositiveFloat
+
+    @property
+    def dims(self):
+        return (3,)
+
+    def sdf(self, points):
+        # A solid of revolution: its distance is the 2D distance, in the (radial, axial) half-plane,
+        # to the triangle (0,0), (R,0), (0,H). Inside, the axis edge is not surface, so it is skipped.
+        p = _as_points(points, 3)
+        b = np.asarray(self.base)
+        rho = np.linalg.norm(p[:, :2] - b[:2], axis=1)
+        q = np.column_stack([rho, p[:, 2] - b[2]])
+        R, H = self.radius, self.height
+        base_a, base_b = np.array([[0.0, 0.0]]), np.array([[R, 0.0]])
+        slant_a, slant_b = np.array([[R, 0.0]]), np.array([[0.0, H]])
+        d_base = _segments_distance_2d(q, base_a, base_b)[:, 0]
+        d_slant = _segments_distance_2d(q, slant_a, slant_b)[:, 0]
+        d_axis = _segments_distance_2d(q, np.array([[0.0, 0.0]]), np.array([[0.0, H]]))[:, 0]
+        inside = (q[:, 1] >= 0) & (q[:, 1] <= H) & (rho <= R * (1.0 - q[:, 1] / H))
+        d_in = np.minimum(d_base, d_slant)
+        d_out = np.minimum(np.minimum(d_base, d_slant), d_axis)
+        return np.where(inside, -d_in, d_out)
+
+    def aabb(self, dim, zlim):
+        b = np.asarray(self.base)
+        return np.r_[b[:2] - self.radius, b[2]], np.r_[b[:2] + self.radius, b[2] + self.height]
+
+
+class Ellipsoid(Shape):
+    """Axis-aligned ellipsoid (3D) or ellipse (2D): ``center``, ``radii`` (m)."""
+
+    type: Literal["ellipsoid"] = "ellipsoid"
+    center: tuple[FiniteFloat, ...] = Field(min_length=2, max_length=3)
+    radii: tuple[PositiveFloat, ...] = Field(min_length=2, max_length=3)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(self.center) != len(self.radii):
+            raise ValueError("center and radii must have the same number of coordinates")
+        return self
+
+    @property
+    def dims(self):
+        return (len(self.center),)
+
+    def sdf(self, points):
+        p = _as_points(points, len(self.center))
+        return _ellipsoid_sdf(p - np.asarray(self.center), np.asarray(self.radii, dtype=float))
+
+    def aabb(self, dim, zlim):
+        c, r = np.asarray(self.center), np.asarray(self.radii)
+        return c - r, c + r
+
+
+def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 80) -> np.ndarray:
+    """Exact distance to an axis-aligned ellipsoid centred at 0 (Eberly's method, vectorised bisection).
+
+    The closest point is ``y_i = r_i^2 x_i / (r_i^2 + t)`` for the root ``t`` of
+    ``g(t) = sum (r_i x_i / (r_i^2 + t))^2 - 1``, monotone on ``t > -r_min^2``; the degenerate case
+    (``x`` on the plane of the smallest axis, inside) is handled by the closed form at ``t = -r_min^2``.
+    """
+    order = np.argsort(radii)
+    r = radii[order]
+    z = np.abs(x[:, order])
+    r0 = r[0]
+    inside = ((z / r) ** 2).sum(axis=1) <= 1.0
+    lo = -r0 * r0 + r0 * z[:, 0]
+    hi = -r0 * r0 + np.sqrt(((r * z) ** 2).sum(axis=1))
+    hi = np.maximum(hi, lo)
+    for _ in range(iterations):
+        t = 0.5 * (lo + hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = ((r * z / (r * r + t[:, None])) ** 2).sum(axis=1) - 1.0
+        pos = g > 0
+        lo = np.where(pos, t, lo)
+        hi = np.where(pos, hi, t)
+    t = 0.5 * (lo + hi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = r * r * z / (r * r + t[:, None])
+    y = np.where(np.isfinite(y), y, 0.0)
+    dist = np.linalg.norm(y - z, axis=1)
+    # Degenerate branch: z_0 == 0 and the point lies inside the evolute on the smallest-axis plane.
+    deg = z[:, 0] <= 1e-12 * max(r0, 1.0)
+    if np.any(deg):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            denom = r[1:] ** 2 - r0 * r0
+            yk = np.where(denom > 0, r[1:] ** 2 * z[:, 1:] / denom, np.inf)
+            s = 1.0 - ((yk / r[1:]) ** 2).sum(axis=1)
+        ok = deg & (s >= 0) & np.all(np.isfinite(yk), axis=1)
+        if np.any(ok):
+            y0 = r0 * np.sqrt(np.maximum(s, 0.0))
+            d_deg = np.sqrt(y0**2 + ((yk - z[:, 1:]) ** 2).sum(axis=1))
+            dist = np.where(ok, np.minimum(dist, d_deg), dist)
+    return np.where(inside, -dist, dist)
+
+
+class Prism(Shape):
+    """Extruded simple polygon: ``vertices`` [[x, y], ...]; ``z_min``, ``z_max`` in 3D (default: full height)."""
+
+    type: Literal["prism"] = "prism"
+    vertices: tuple[tuple[FiniteFloat, FiniteFloat], ...] = Field(min_length=3)
+    z_min: FiniteFloat | None = None
+    z_max: FiniteFloat | None = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        v = np.asarray(self.vertices, float)
+        area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+        if abs(area) < 1e-12:
+            raise ValueError("vertices enclose no area (collinear or repeated points)")
+        if _polygon_self_intersects(v):
+            raise ValueError("vertices must form a simple polygon (its edges cross each other)")
+        if self.z_min is not None and self.z_max is not None and self.z_max <= self.z_min:
+            raise ValueError(f"z_max ({self.z_max}) must be above z_min ({self.z_min})")
+        return self
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
+        d2 = polygon_sdf(p[:, :2], np.asarray(self.vertices, float))
+        if p.shape[1] == 2:
+            return d2
+        zlo = -_INF if self.z_min is None else self.z_min
+        zhi = _INF if self.z_max is None else self.z_max
+        return _extrude(d2, p[:, 2], zlo, zhi)
+
+    def aabb(self, dim, zlim):
+        v = np.asarray(self.vertices, float)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        if dim == 2:
+            return lo, hi
+        zlo = zlim[0] if self.z_min is None else self.z_min
+        zhi = zlim[1] if self.z_max is None else self.z_max
+        return np.r_[lo, zlo], np.r_[hi, zhi]
+
+
+def _polygon_self_intersects(v: np.ndarray) -> bool:
+    n = len(v)
+    a, b = v, np.roll(v, -1, axis=0)
+
+    def orient(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for i in range(n):
+        js = [j for j in range(n) if j != i and (j + 1) % n != i and (i + 1) % n != j]
+        if not js:
+            continue
+        c, d = a[js], b[js]
+        o1, o2 = orient(a[i], b[i], c), orient(a[i], b[i], d)
+        o3, o4 = orient(c, d, a[i]), orient(c, d, b[i])
+        if np.any((o1 * o2 < 0) & (o3 * o4 < 0)):
+            return True
+    return False
+
+
+class Annulus(Shape):
+    """A ring: ``center`` [x, y], ``r_inner``, ``r_outer`` (m); ``z_min``, ``z_max`` in 3D (default: full height)."""
+
+    type: Literal["annulus"] = "annulus"
+    center: tuple[FiniteFloat, FiniteFloat]
+    r_inner: NonNegFloat
+    r_outer: PositiveFloat
+    z_min: FiniteFloat | None = None
+    z_max: FiniteFloat | None = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.r_inner >= self.r_outer:
+            raise ValueError(f"r_inner ({self.r_inner}) must be smaller than r_outer ({self.r_outer})")
+        return self
+
+    def sdf(self, points):
+        p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
+        rho = np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1)
+        mid, half = 0.5 * (self.r_inner + self.r_outer), 0.5 * (self.r_outer - self.r_inner)
+        d2 = np.abs(rho - mid) - half
+        if p.shape[1] == 2:
+            return d2
+        zlo = -_INF if self.z_min is None else self.z_min
+        zhi = _INF if self.z_max is None else self.z_max
+        return _extrude(d2, p[:, 2], zlo, zhi)
+
+    def aabb(self, dim, zlim):
+        c = np.asarray(self.center)
+        lo, hi = c - self.r_outer, c + self.r_outer
+        if dim == 2:
+            return lo, hi
+        zlo = zlim[0] if self.z_min is None else self.z_min
+        zhi = zlim[1] if self.z_max is None else self.z_max
+        return np.r_[lo, zlo], np.r_[hi, zhi]
+
+
+class Mesh(Shape):
+    """A closed triangle mesh (3D) from an STL or OBJ ``file`` (relative to the scenario file).
+
+    ``offset`` [x, y, z] m and ``scale`` are applied as ``vertex * scale + offset``. Its distance has no
+    closed form: the magnitude comes from FCL and the sign from the generalised winding number.
+    """
+
+    type: Literal["mesh"] = "mesh"
+    file: str
+    offset: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0)
+    scale: PositiveFloat = 1.0
+    _vertices: np.ndarray = PrivateAttr()
+    _triangles: np.ndarray = PrivateAttr()
+    _fcl: object = PrivateAttr(default=None)
+
+    @property
+    def dims(self):
+        return (3,)
+
+    @field_validator("file")
+    @classmethod
+    def _suffix(cls, v: str) -> str:
+        if Path(v).suffix.lower() not in (".stl", ".obj"):
+            raise ValueError(f"mesh file must be .stl or .obj, got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _load(self, info: ValidationInfo):
+        from .meshio import load_mesh
+
+        base = Path((info.context or {}).get("base_dir", "."))
+        path = Path(self.file)
+        if not path.is_absolute():
+            path = base / path
+        vertices, triangles = load_mesh(path)
+        self._vertices = vertices * self.scale + np.asarray(self.offset)
+        self._triangles = triangles
+        return self
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(n, 3) vertex positions in the world frame (m)."""
+        return self._vertices
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(m, 3) vertex indices."""
+        return self._triangles
+
+    def winding_number(self, points: np.ndarray) -> np.ndarray:
+        """Generalised winding number (1 inside a closed mesh, 0 outside), vectorised over points."""
+        p = _as_points(points, 3)
+        tri = self._vertices[self._triangles]  # (m, 3, 3)
+        out = np.zeros(len(p))
+        for start in range(0, len(p), 2048):
+            q = p[start : start + 2048]
+            a = tri[None, :, 0, :] - q[:, None, :]
+            b = tri[None, :, 1, :] - q[:, None, :]
+            c = tri[None, :, 2, :] - q[:, None, :]
+            la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+            det = np.einsum("nmj,nmj->nm", a, np.cross(b, c))
+            den = (
+                la * lb * lc
+                + np.einsum("nmj,nmj->nm", a, b) * lc
+                + np.einsum("nmj,nmj->nm", b, c) * la
+                + np.einsum("nmj,nmj->nm", c, a) * lb
+            )
+            out[start : start + 2048] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
+        return out
+
+    def sdf(self, points):
+        from .collision import mesh_unsigned_distance
+
+        p = _as_points(points, 3)
+        d = mesh_unsigned_distance(self, p)
+        inside = self.winding_number(p) > 0.5
+        return np.where(inside, -d, d)
+
+    def aabb(self, dim, zlim):
+        return self._vertices.min(axis=0), self._vertices.max(axis=0)
+
+
+SHAPE_TYPES: dict[str, type[Shape]] = {
+    cls.model_fields["type"].default: cls
+    for cls in (Circle, Sphere, Box, Cylinder, Cone, Ellipsoid, Prism, Annulus, Mesh)
+}
+
+AnyShape = Annotated[
+    Circle | Sphere | Box | Cylinder | Cone | Ellipsoid | Prism | Annulus | Mesh, Field(discriminator="type")
+]
+
+
+def union_sdf(shapes, points: np.ndarray) -> np.ndarray:
+    """Signed distance to the union of ``shapes`` (``+inf`` when there are none)."""
+    p = np.asarray(points, dtype=float)
+    if not shapes:
+        return np.full(len(p), _INF)
+    return np.min([s.sdf(p) for s in shapes], axis=0)
+
+
+def sdf_gradient(shapes, points: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Central-difference gradient of the union SDF, (n, d); a unit vector away from the nearest surface."""
+    p = np.asarray(points, dtype=float)
+    n, d = p.shape
+    scale = h * max(1.0, float(np.abs(p).max(initial=1.0)))
+    stacked = np.concatenate([p + scale * e for e in np.eye(d)] + [p - scale * e for e in np.eye(d)])
+    vals = union_sdf(shapes, stacked).reshape(2 * d, n)
+    g = ((vals[:d] - vals[d:]) / (2 * scale)).T
+    norm = np.linalg.norm(g, axis=1, keepdims=True)
+    return np.where(norm > 0, g / np.maximum(norm, 1e-300), 0.0)

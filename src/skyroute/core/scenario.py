@@ -1,0 +1,320 @@
+"""The planning problem as data: bounds, start, goal, vehicle, obstacles, no-fly zones, threats, terrain.
+
+A ``Scenario`` is frozen and validated on construction. It is also the file format (TOML, JSON or
+YAML with the same fields, see ``skyroute.io``), so a field path in an error message (e.g.
+``obstacles[2].radius``) is exactly the key the user has to edit.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field, ValidationInfo, model_validator
+
+from ..errors import ScenarioError
+from .geometry import AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
+
+Vec = tuple[FiniteFloat, ...]
+
+
+class Bounds(_Model):
+    """The flyable box (m); its number of coordinates (2 or 3) fixes the world's dimension."""
+
+    min: Vec = Field(min_length=2, max_length=3)
+    max: Vec = Field(min_length=2, max_length=3)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if len(self.min) != len(self.max):
+            raise ValueError("min and max must have the same number of coordinates (2 for 2D, 3 for 3D)")
+        if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ValueError(f"every min coordinate must be below max, got min={list(self.min)} max={list(self.max)}")
+        return self
+
+    @property
+    def dim(self) -> int:
+        return len(self.min)
+
+    @property
+    def lo(self) -> np.ndarray:
+        return np.asarray(self.min, float)
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.asarray(self.max, float)
+
+
+class Start(_Model):
+    """Start ``position`` (m) and optional initial ``course_deg`` (clockwise from north)."""
+
+    position: Vec = Field(min_length=2, max_length=3)
+    course_deg: FiniteFloat | None = None
+
+
+class Goal(_Model):
+    """Goal ``position`` (m), optional required final course and tolerance (deg), optional linear ``velocity`` (m/s)."""
+
+    position: Vec = Field(min_length=2, max_length=3)
+    attack_course_deg: FiniteFloat | None = None
+    attack_tolerance_deg: Annotated[float, Field(ge=0, le=180, allow_inf_nan=False)] = 10.0
+    velocity: Vec | None = Field(default=None, min_length=2, max_length=3)
+
+
+class AltitudeBand(_Model):
+    """Altitude limits (m, AGL over terrain, else above z = 0) and the cruise altitude."""
+
+    min: NonNegFloat = 0.0
+    max: PositiveFloat = 2000.0
+    cruise: NonNegFloat = 200.0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.min < self.max:
+            raise ValueError(f"min ({self.min}) must be below max ({self.max})")
+        if not self.min <= self.cruise <= self.max:
+            raise ValueError(f"cruise ({self.cruise}) must lie within [min, max] = [{self.min}, {self.max}]")
+        return self
+
+
+class Vehicle(_Model):
+    """Vehicle: collision ``radius`` (m), ``speed`` (m/s), turn/climb/dive limits (deg), altitude band, range (m)."""
+
+    radius: NonNegFloat = 0.0
+    speed: PositiveFloat = 35.0
+    max_turn_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 45.0
+    min_turn_radius: NonNegFloat = 0.0
+    max_climb_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
+    max_dive_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
+    altitude: AltitudeBand | None = None
+    max_range: PositiveFloat | None = None
+
+
+class Threat(_Model):
+    """A threat: ``kind`` radar | jammer | sam | gun, ``position`` (m), ``radius`` of effect (m), ``intensity``."""
+
+    kind: Literal["radar", "jammer", "sam", "gun"]
+    position: Vec = Field(min_length=2, max_length=3)
+    radius: PositiveFloat
+    intensity: PositiveFloat = 1.0
+    name: str | None = None
+
+    def label(self, index: int | None = None) -> str:
+        return f"{self.kind} '{self.name}'" if self.name else f"{self.kind} #{index}"
+
+
+class Hill(_Model):
+    """A Gaussian hill: ``center`` [x, y] (m), ``height`` (m), ``sigma`` (m)."""
+
+    center: tuple[FiniteFloat, FiniteFloat]
+    height: FiniteFloat
+    sigma: PositiveFloat
+
+
+class Terrain(_Model):
+    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]) or analytic ``hills``."""
+
+    file: str | None = None
+    hills: tuple[Hill, ...] = ()
+    base: FiniteFloat = 0.0
+
+    @model_validator(mode="after")
+    def _load(self, info: ValidationInfo):
+        if self.file is None and not self.hills:
+            raise ValueError("give either a heightmap `file` or a list of `hills`")
+        if self.file is not None:
+            base = Path((info.context or {}).get("base_dir", "."))
+            path = Path(self.file) if Path(self.file).is_absolute() else base / self.file
+            if not path.is_file():
+                raise ValueError(f"heightmap {self.file!r} not found (paths are relative to the scenario file)")
+            with np.load(path, allow_pickle=False) as data:
+                try:
+                    x, y, z = (np.asarray(data[k], float) for k in ("x", "y", "z"))
+                except KeyError:
+                    raise ValueError("heightmap .npz needs arrays 'x', 'y' and 'z'") from None
+            if z.shape != (len(y), len(x)) or not np.all(np.isfinite(z)):
+                raise ValueError(f"heightmap z must be finite with shape (len(y), len(x)) = {(len(y), len(x))}")
+            object.__setattr__(self, "_grid", (x, y, z))
+        return self
+
+    def height(self, xy: np.ndarray) -> np.ndarray:
+        """Ground height (m) at points ``xy`` (n, >=2)."""
+        xy = np.asarray(xy, float).reshape(-1, np.asarray(xy).shape[-1])[:, :2]
+        h = np.full(len(xy), self.base)
+        grid = getattr(self, "_grid", None)
+        if grid is not None:
+            from scipy.interpolate import RegularGridInterpolator
+
+            x, y, z = grid
+            interp = RegularGridInterpolator((y, x), z, bounds_error=False, fill_value=None)
+            h = h + interp(xy[:, ::-1])
+        for hill in self.hills:
+            r2 = np.sum((xy - np.asarray(hill.center)) ** 2, axis=1)
+            h = h + hill.height * np.exp(-0.5 * r2 / hill.sigma**2)
+        return h
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        """First-order signed distance to the ground (m): vertical gap scaled by the slope."""
+        p = np.asarray(points, float)
+        h = self.height(p)
+        eps = 1e-3
+        hx = (self.height(p[:, :2] + [eps, 0]) - self.height(p[:, :2] - [eps, 0])) / (2 * eps)
+        hy = (self.height(p[:, :2] + [0, eps]) - self.height(p[:, :2] - [0, eps])) / (2 * eps)
+        return (p[:, 2] - h) / np.sqrt(1.0 + hx**2 + hy**2)
+
+
+class Origin(_Model):
+    """Geodetic origin of the local ENU frame, for export: degrees and metres above mean sea level."""
+
+    lat: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
+    lon: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
+    alt_amsl: FiniteFloat = 0.0
+
+
+class Scenario(_Model):
+    """A validated, frozen planning problem (local ENU frame, metres)."""
+
+    name: str = "scenario"
+    bounds: Bounds
+    start: Start
+    goal: Goal
+    vehicle: Vehicle = Vehicle()
+    obstacles: tuple[AnyShape, ...] = ()
+    no_fly: tuple[AnyShape, ...] = ()
+    threats: tuple[Threat, ...] = ()
+    terrain: Terrain | None = None
+    origin: Origin | None = None
+
+    @model_validator(mode="after")
+    def _check_world(self):
+        dim = self.bounds.dim
+        lo, hi = self.bounds.lo, self.bounds.hi
+        for key, point in (("start.position", self.start.position), ("goal.position", self.goal.position)):
+            if len(point) != dim:
+                raise ScenarioError(f"has {len(point)} coordinates but bounds are {dim}D; give {dim} coordinates", field=key)
+            p = np.asarray(point)
+            if np.any(p < lo) or np.any(p > hi):
+                raise ScenarioError(f"{list(point)} lies outside bounds {list(self.bounds.min)}..{list(self.bounds.max)}; move it inside", field=key)
+        if self.goal.velocity is not None and len(self.goal.velocity) != dim:
+            raise ScenarioError(f"needs {dim} components in a {dim}D world", field="goal.velocity")
+        for group in ("obstacles", "no_fly"):
+            for i, shape in enumerate(getattr(self, group)):
+                if dim not in shape.dims:
+                    hint = {"sphere": "circle", "cylinder": "circle", "circle": "sphere or cylinder", "cone": "circle", "mesh": "prism"}
+                    raise ScenarioError(
+                        f"a {shape.type} is a {shape.dims[0]}D shape but bounds are {dim}D; use a {hint.get(shape.type, 'shape of matching dimension')}",
+                        field=f"{group}[{i}]",
+                    )
+                for attr in ("min", "max", "center", "base"):
+                    v = getattr(shape, attr, None)
+                    if shape.type in ("box", "ellipsoid") and v is not None and len(v) not in (dim, 2):
+                        raise ScenarioError(f"{attr} has {len(v)} coordinates in a {dim}D world", field=f"{group}[{i}].{attr}")
+                if shape.type == "ellipsoid" and len(shape.center) != dim:
+                    raise ScenarioError(f"center has {len(shape.center)} coordinates in a {dim}D world", field=f"{group}[{i}].center")
+        for i, threat in enumerate(self.threats):
+            if len(threat.position) not in (2, dim):
+                raise ScenarioError(f"has {len(threat.position)} coordinates in a {dim}D world", field=f"threats[{i}].position")
+        if dim == 2:
+            if self.vehicle.altitude is not None:
+                raise ScenarioError("an altitude band only applies to 3D worlds; remove it or give 3D bounds", field="vehicle.altitude")
+            if self.terrain is not None:
+                raise ScenarioError("terrain only applies to 3D worlds; remove it or give 3D bounds", field="terrain")
+        self._check_free()
+        self._check_reachable()
+        return self
+
+    def _check_free(self) -> None:
+        r = self.vehicle.radius
+        for key, point in (("start.position", self.start.position), ("goal.position", self.goal.position)):
+            p = np.asarray(point, float)[None, :]
+            for group, fix in (("obstacles", "move it or reduce vehicle.radius"), ("no_fly", "move it out of the zone")):
+                for i, shape in enumerate(getattr(self, group)):
+                    d = float(shape.sdf(p)[0])
+                    if d < r:
+                        what = "inside" if d < 0 else f"within the vehicle radius ({r} m) of"
+                        raise ScenarioError(
+                            f"{list(point)} lies {what} {shape.label(i)} ({group}[{i}]); {fix}", field=key
+                        )
+            if self.terrain is not None:
+                agl = float(p[0, 2] - self.terrain.height(p)[0])
+                if agl < r:
+                    raise ScenarioError(f"{list(point)} lies below the terrain (AGL {agl:.1f} m); raise it", field=key)
+
+    def _check_reachable(self) -> None:
+        if self.bounds.dim != 3:
+            return
+        s, g = np.asarray(self.start.position), np.asarray(self.goal.position)
+        dz, dh = g[2] - s[2], float(np.linalg.norm(g[:2] - s[:2]))
+        for limit, sign, name in ((self.vehicle.max_climb_deg, 1, "max_climb_deg"), (self.vehicle.max_dive_deg, -1, "max_dive_deg")):
+            if sign * dz > 0 and limit == 0:
+                raise ScenarioError(
+                    f"is 0 but the goal is {abs(dz):.1f} m {'higher' if sign > 0 else 'lower'} than the start; allow a positive angle",
+                    field=f"vehicle.{name}",
+                )
+        if self.vehicle.max_range is not None:
+            straight = float(np.hypot(dh, dz))
+            if self.vehicle.max_range < straight:
+                raise ScenarioError(
+                    f"{self.vehicle.max_range} m is shorter than the straight start-goal distance {straight:.1f} m; raise it",
+                    field="vehicle.max_range",
+                )
+
+    # ---- derived, read-only views ------------------------------------------------------------
+
+    @property
+    def dim(self) -> int:
+        """2 or 3."""
+        return self.bounds.dim
+
+    @property
+    def start_point(self) -> np.ndarray:
+        return np.asarray(self.start.position, float)
+
+    @property
+    def goal_point(self) -> np.ndarray:
+        return np.asarray(self.goal.position, float)
+
+    @property
+    def straight_distance(self) -> float:
+        """Straight-line start-goal distance d_sg (m)."""
+        return float(np.linalg.norm(self.goal_point - self.start_point))
+
+    @property
+    def zlim(self) -> tuple[float, float]:
+        return (self.bounds.min[2], self.bounds.max[2]) if self.dim == 3 else (-math.inf, math.inf)
+
+    @cached_property
+    def feature_size(self) -> float:
+        """A length (m) below which the world has no detail: the smallest shape extent, else the world extent."""
+        sizes = []
+        for s in (*self.obstacles, *self.no_fly):
+            lo, hi = s.aabb(self.dim, self.zlim)
+            sizes.append(float(np.min((hi - lo)[:2])))
+        extent = float(np.min(self.bounds.hi[:2] - self.bounds.lo[:2]))
+        return min(sizes + [extent])
+
+    def obstacle_sdf(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (m) to the nearest obstacle (terrain included), (n,)."""
+        d = union_sdf(self.obstacles, points)
+        if self.terrain is not None:
+            d = np.minimum(d, self.terrain.sdf(points))
+        return d
+
+    def no_fly_sdf(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (m) to the nearest no-fly zone, (n,)."""
+        return union_sdf(self.no_fly, points)
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Distance (m) from the vehicle's surface to anything it must not touch (obstacles and no-fly zones)."""
+        return np.minimum(self.obstacle_sdf(points), self.no_fly_sdf(points)) - self.vehicle.radius
+
+    def altitude_agl(self, points: np.ndarray) -> np.ndarray:
+        """Altitude (m) above ground (terrain) or above z = 0, for 3D points."""
+        p = np.asarray(points, float)
+        return p[:, 2] - (self.terrain.height(p) if self.terrain is not None else 0.0)
+
+    def all_shapes(self) -> list[tuple[str, int, Shape]]:
+        return [("obstacles", i, s) for i, s in enumerate(self.obstacles)] + [("no_fly", i, s) for i, s in enumerate(self.no_fly)]

@@ -1,0 +1,93 @@
+"""The seven cost terms and their weights.
+
+The order ``length, turn, altitude, threat, obstacle, no_fly, attack`` is used everywhere (arrays,
+tables, files), so a weight vector and a term vector always line up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..errors import ScenarioError
+
+TERMS: tuple[str, ...] = ("length", "turn", "altitude", "threat", "obstacle", "no_fly", "attack")
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Seven non-negative weights summing to 1, one per cost term.
+
+    Given weights are normalised to sum 1; zeros are allowed (``Weights(length=1)`` is length only).
+    With no argument at all every term weighs 1/7.
+    """
+
+    length: float = 0.0
+    turn: float = 0.0
+    altitude: float = 0.0
+    threat: float = 0.0
+    obstacle: float = 0.0
+    no_fly: float = 0.0
+    attack: float = 0.0
+
+    def __post_init__(self) -> None:
+        values = [getattr(self, t) for t in TERMS]
+        for t, v in zip(TERMS, values, strict=True):
+            if not isinstance(v, int | float | np.floating | np.integer) or not math.isfinite(v) or v < 0:
+                raise ScenarioError(f"must be a finite number >= 0, got {v!r}", field=f"weights.{t}")
+        total = float(sum(values))
+        if total == 0.0:
+            values = [1.0 / len(TERMS)] * len(TERMS)
+            total = 1.0
+        for t, v in zip(TERMS, values, strict=True):
+            object.__setattr__(self, t, float(v) / total)
+
+    @classmethod
+    def from_array(cls, values) -> Weights:
+        """Weights from a length-7 sequence in ``TERMS`` order."""
+        arr = np.asarray(values, dtype=float).ravel()
+        if arr.shape != (len(TERMS),):
+            raise ScenarioError(f"need {len(TERMS)} weights in order {TERMS}, got shape {arr.shape}", field="weights")
+        return cls(**dict(zip(TERMS, arr.tolist(), strict=True)))
+
+    @classmethod
+    def from_dict(cls, mapping: dict[str, float]) -> Weights:
+        unknown = set(mapping) - set(TERMS)
+        if unknown:
+            raise ScenarioError(f"unknown term(s) {sorted(unknown)}; terms are {list(TERMS)}", field="weights")
+        return cls(**{k: float(v) for k, v in mapping.items()})
+
+    @classmethod
+    def paper_default(cls) -> Weights:
+        """AHP weights of the ranking Paper A states: {length, turn, obstacle, no_fly} > altitude > {threat, attack}.
+
+        This is skyroute's reconstruction (Paper A's Table 4 is not available): the principal
+        eigenvector of the judgment matrix built from match scores 0.5 within a group, 0.7 between the
+        first group and altitude, 0.8 between the first and last group, 0.6 between altitude and the
+        last group, converted by a_ij = s_ij / s_ji (formulas.md §1.5). ``tests`` recompute it with
+        the AHP solver.
+        """
+        return cls(**PAPER_DEFAULT)
+
+    def as_array(self) -> np.ndarray:
+        return np.array([getattr(self, t) for t in TERMS], dtype=float)
+
+    def as_dict(self) -> dict[str, float]:
+        return {t: getattr(self, t) for t in TERMS}
+
+    def __iter__(self):
+        return iter(f.name for f in fields(self))
+
+
+# Principal eigenvector of the matrix described in Weights.paper_default (lambda_max = 7.0029, CR = 0.0004).
+PAPER_DEFAULT: dict[str, float] = {
+    "length": 0.2031364498,
+    "turn": 0.2031364498,
+    "altitude": 0.0838894522,
+    "threat": 0.0517823741,
+    "obstacle": 0.2031364498,
+    "no_fly": 0.2031364498,
+    "attack": 0.0517823741,
+}
