@@ -24,3 +24,17 @@ from .core.terms import TERMS as TERMS
 from .core.terms import Weights as Weights
 
 __version__ = "0.1.0"
+from .core.api import plan as plan
+from .core.api import planners as planners
+from .core.cost import CostBreakdown as CostBreakdown
+from .core.cost import CostModel as CostModel
+from .core.cost import Normalizer as Normalizer
+from .core.plan import Plan as Plan
+from .core.plan import Status as Status
+from .core.plan import Termination as Termination
+from .core.problem import Problem as Problem
+from .core.scenario import Scenario as Scenario
+from .io import load_scenario as load_scenario
+from .io import save_scenario as save_scenario
+
+from . import refine as refine  # callable module: skyroute.refine(plan, ...)

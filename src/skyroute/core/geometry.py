@@ -497,12 +497,32 @@ AnyShape = Annotated[
 ]
 
 
-def union_sdf(shapes, points: np.ndarray) -> np.ndarray:
-    """Signed distance to the union of ``shapes`` (``+inf`` when there are none)."""
+def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-_INF, _INF)) -> np.ndarray:
+    """Signed distance to the union of ``shapes`` (``+inf`` when there are none).
+
+    With ``cap``, values are exact below ``cap`` and only known to be >= ``cap`` above it: points
+    farther than ``cap`` from a shape's bounding box skip its exact distance, which is what makes
+    sampling long paths cheap in sparse worlds.
+    """
     p = np.asarray(points, dtype=float)
-    if not shapes:
-        return np.full(len(p), _INF)
-    return np.min([s.sdf(p) for s in shapes], axis=0)
+    out = np.full(len(p), _INF)
+    dim = p.shape[1] if p.ndim == 2 else len(p)
+    for s in shapes:
+        if cap is None:
+            out = np.minimum(out, s.sdf(p))
+            continue
+        lo, hi = s.aabb(dim, zlim)
+        gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - p, p - hi)), axis=1)
+        near = gap < cap
+        if near.all():
+            out = np.minimum(out, s.sdf(p))
+        elif near.any():
+            d = np.maximum(gap, cap)
+            d[near] = s.sdf(p[near])
+            out = np.minimum(out, d)
+        else:
+            out = np.minimum(out, np.maximum(gap, cap))
+    return out
 
 
 def sdf_gradient(shapes, points: np.ndarray, h: float = 1e-6) -> np.ndarray:

@@ -105,6 +105,7 @@ class Plan:
     wall_time_s: float = 0.0
     message: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    problem: Any = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return bool(self.status) and len(self.waypoints) > 1

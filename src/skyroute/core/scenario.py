@@ -296,20 +296,20 @@ class Scenario(_Model):
         extent = float(np.min(self.bounds.hi[:2] - self.bounds.lo[:2]))
         return min(sizes + [extent])
 
-    def obstacle_sdf(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance (m) to the nearest obstacle (terrain included), (n,)."""
-        d = union_sdf(self.obstacles, points)
+    def obstacle_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
+        """Signed distance (m) to the nearest obstacle (terrain included), (n,); exact below ``cap``."""
+        d = union_sdf(self.obstacles, points, cap, self.zlim)
         if self.terrain is not None:
             d = np.minimum(d, self.terrain.sdf(points))
         return d
 
-    def no_fly_sdf(self, points: np.ndarray) -> np.ndarray:
-        """Signed distance (m) to the nearest no-fly zone, (n,)."""
-        return union_sdf(self.no_fly, points)
+    def no_fly_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
+        """Signed distance (m) to the nearest no-fly zone, (n,); exact below ``cap``."""
+        return union_sdf(self.no_fly, points, cap, self.zlim)
 
-    def clearance(self, points: np.ndarray) -> np.ndarray:
+    def clearance(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
         """Distance (m) from the vehicle's surface to anything it must not touch (obstacles and no-fly zones)."""
-        return np.minimum(self.obstacle_sdf(points), self.no_fly_sdf(points)) - self.vehicle.radius
+        return np.minimum(self.obstacle_sdf(points, cap), self.no_fly_sdf(points, cap)) - self.vehicle.radius
 
     def altitude_agl(self, points: np.ndarray) -> np.ndarray:
         """Altitude (m) above ground (terrain) or above z = 0, for 3D points."""

@@ -1,0 +1,25 @@
+"""Trajectory refinement: resample, convex smoothing (cvxpy/OSQP), NLP (CasADi/IPOPT), verification (FCL).
+
+``skyroute.refine(plan, ...)`` calls :func:`refine`; the module itself is callable so that the
+subpackage and the function share one name. Heavy backends load on first use only.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+
+
+def refine(plan, **options):
+    """Refine a discrete plan into a verified trajectory. See ``skyroute.refine.pipeline.refine``."""
+    from .pipeline import refine as _refine
+
+    return _refine(plan, **options)
+
+
+class _CallableModule(types.ModuleType):
+    def __call__(self, plan, **options):
+        return refine(plan, **options)
+
+
+sys.modules[__name__].__class__ = _CallableModule

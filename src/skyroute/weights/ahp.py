@@ -391,9 +391,15 @@ def _residuals(matrix: JudgmentMatrix, weights: np.ndarray) -> list[JudgmentResi
     return [r for _, r in rows]
 
 
-def _worst(matrix: JudgmentMatrix, weights: np.ndarray) -> list[JudgmentResidual]:
-    # Name the judgments within a factor 2 (in log ratio) of the worst one, at most three.
-    ranked = _residuals(matrix, weights)
+def _worst(matrix: JudgmentMatrix) -> list[JudgmentResidual]:
+    """The judgments that fit the rest worst: within half the largest log residual, at most three.
+
+    Residuals are taken against the geometric-mean priorities, the log least-squares fit, whatever
+    the solve method: its residuals are a linear projection of the judgment errors, so one bad
+    judgment among n stands out (residual ``(1 - 2/n) d`` against ``d/n`` for its neighbours), where
+    the eigenvector smears it over its row and column.
+    """
+    ranked = _residuals(matrix, _geometric_mean(matrix.values))
     top = abs(math.log(ranked[0].value / ranked[0].fitted))
     return [r for r in ranked[:3] if abs(math.log(r.value / r.fitted)) >= 0.5 * top]
 
@@ -452,7 +458,7 @@ def solve_ahp(
     ci, cr = _consistency(lambda_max, matrix.n)
     result = AHPResult(matrix.criteria, w, lambda_max, ci, cr, cr < cr_threshold, method)
     if not result.consistent and on_inconsistent != "accept":
-        worst = _worst(matrix, w)
+        worst = _worst(matrix)
         message = _inconsistency_message(worst, cr, cr_threshold)
         if on_inconsistent == "raise":
             raise InconsistentJudgmentsError(message, cr=cr, worst=worst)

@@ -1,0 +1,384 @@
+"""The seven-term normalised weighted cost that scores every path (Paper A, Eqs. 1-11).
+
+For a polyline ``P_0..P_n`` (order everywhere: ``length, turn, altitude, threat, obstacle, no_fly, attack``):
+
+=========  ====================================================================  ==============================
+term       raw value                                                             normalised by (linear, clipped)
+=========  ====================================================================  ==============================
+length     sum l_i (m)                                                           [d_sg, L_max]
+turn       sum theta_i, horizontal heading change at interior nodes (rad)        [0, 2 pi]
+altitude   sum l_i * mean_m |h - cruise| (3D only; m^2)                           [0, d_sg (h_max - cruise)]
+threat     sum l_i * mean_m sum_k I_k max(0, R_k / d - 1)                        [0, d_sg max_k I_k]
+obstacle   sum l_i * mean_m ramp(clearance): 1 at contact, 0 at ``influence``    [0, d_sg]
+no_fly     the same against no-fly zones                                         [0, d_sg]
+attack     deviation of the final course from ``attack_course_deg`` (rad)        trapezoid: 0 in tolerance, 1 at 90 deg
+=========  ====================================================================  ==============================
+
+"mean_m" averages over the midpoints of ``M`` equal pieces of the segment, ``M = max(2, ceil(l_i / h))``
+with ``h`` the sample spacing. Every term but ``turn`` and ``attack`` is therefore a sum of per-segment
+values that depend only on the segment's endpoints, which is what lets ``LatticeSearch`` be exact and the
+colony score ants incrementally from precomputed edge values.
+
+Hard-constraint violations are reported separately and never folded into the normalised terms; discrete
+planners minimise ``total + penalty_weight * sum(violations)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import ScenarioError
+from .scenario import Scenario
+from .terms import TERMS, Weights
+
+VIOLATIONS: tuple[str, ...] = ("collision", "no_fly", "turn", "climb", "altitude", "attack")
+"""Violation keys: penetration depths as a fraction of the influence distance; angle excesses in rad
+(turn and climb/dive summed over nodes/segments, attack beyond tolerance); altitude excursion as a
+fraction of the altitude band."""
+
+PENALTY_WEIGHT = 100.0
+"""Default K: a violation of 0.01 (e.g. 0.6 deg of excess turn) outweighs the whole normalised cost (<= 1)."""
+
+_THREAT_EPS = 1e-3  # floor on threat distances (m): keeps R/d finite on top of a threat
+
+
+@dataclass(frozen=True)
+class Normalizer:
+    """Upper ends of the linear normalisations (lower ends: d_sg for length, 0 otherwise)."""
+
+    d_sg: float
+    length_max: float
+    turn_max: float = 2 * math.pi
+    altitude_max: float = 1.0
+    threat_max: float = 1.0
+    obstacle_max: float = 1.0
+    no_fly_max: float = 1.0
+    attack_full_deg: float = 90.0
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> Normalizer:
+        """DESIGN.md's defaults: L_max = max_range or 3 d_sg; others scaled by d_sg."""
+        d = max(scenario.straight_distance, 1e-9)
+        band = scenario.vehicle.altitude
+        alt_span = (band.max - band.cruise) if band is not None else 1.0
+        imax = max((t.intensity for t in scenario.threats), default=1.0)
+        lmax = scenario.vehicle.max_range if scenario.vehicle.max_range is not None else 3.0 * d
+        lmax = max(lmax, d * (1.0 + 1e-9))
+        return cls(d_sg=d, length_max=lmax, altitude_max=d * max(alt_span, 1e-9), threat_max=d * imax, obstacle_max=d, no_fly_max=d)
+
+    def scales(self) -> np.ndarray:
+        """Divisor of each term's (offset) raw value, in TERMS order (attack handled by its trapezoid)."""
+        return np.array([self.length_max - self.d_sg, self.turn_max, self.altitude_max, self.threat_max,
+                         self.obstacle_max, self.no_fly_max, 1.0])
+
+
+@dataclass(frozen=True)
+class CostBreakdown:
+    """Per-term evaluation of one path: ``raw``, ``normalized``, ``weighted`` (TERMS-keyed), ``violations``, ``total``."""
+
+    raw: dict[str, float]
+    normalized: dict[str, float]
+    weighted: dict[str, float]
+    violations: dict[str, float]
+    total: float
+    penalty: float
+    saturated: tuple[str, ...] = ()
+
+    @property
+    def objective(self) -> float:
+        """What discrete planners minimise: ``total + penalty``."""
+        return self.total + self.penalty
+
+    @property
+    def feasible(self) -> bool:
+        return all(v <= 1e-9 for v in self.violations.values())
+
+    def to_dict(self) -> dict:
+        return {
+            "total": self.total,
+            "penalty": self.penalty,
+            "objective": self.objective,
+            "terms": {t: {"raw": self.raw[t], "normalized": self.normalized[t], "weight": (self.weighted[t] / self.normalized[t]) if self.normalized[t] else None, "weighted": self.weighted[t]} for t in TERMS},
+            "violations": dict(self.violations),
+            "saturated": list(self.saturated),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class CostModel:
+    """Scores paths of a scenario with the seven-term cost.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    weights : Weights, default ``Weights.paper_default()``
+    normalizer : Normalizer, default ``Normalizer.for_scenario(scenario)``
+    influence : float, m
+        Clearance at which the obstacle and no-fly ramps reach 0; default 10% of the smaller horizontal extent.
+    sample_spacing : float, m
+        Spacing ``h`` of the per-segment samples; default from the smallest world feature.
+    penalty_weight : float
+        K in ``total + K * sum(violations)``.
+    """
+
+    scenario: Scenario
+    weights: Weights = None  # type: ignore[assignment]
+    normalizer: Normalizer = None  # type: ignore[assignment]
+    influence: float = None  # type: ignore[assignment]
+    sample_spacing: float = None  # type: ignore[assignment]
+    penalty_weight: float = PENALTY_WEIGHT
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        s = self.scenario
+        if self.weights is None:
+            object.__setattr__(self, "weights", Weights.paper_default())
+        elif isinstance(self.weights, dict):
+            object.__setattr__(self, "weights", Weights.from_dict(self.weights))
+        if self.normalizer is None:
+            object.__setattr__(self, "normalizer", Normalizer.for_scenario(s))
+        extent = float(np.min(s.bounds.hi[:2] - s.bounds.lo[:2]))
+        if self.influence is None:
+            object.__setattr__(self, "influence", 0.1 * extent)
+        if self.sample_spacing is None:
+            radii = [t.radius for t in s.threats]
+            h = min([self.influence, s.feature_size] + radii) / 4.0
+            object.__setattr__(self, "sample_spacing", max(h, 1e-6 * extent))
+        for name in ("influence", "sample_spacing", "penalty_weight"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ScenarioError(f"must be a positive finite number, got {v!r}", field=f"CostModel.{name}")
+
+    def with_weights(self, weights: Weights) -> CostModel:
+        """The same model (same normaliser and sampling) under other weights."""
+        return replace(self, weights=weights, _cache={})
+
+    # ---- per-segment parts ------------------------------------------------------------------
+
+    def segment_terms(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Additive raw parts of segments a[k] -> b[k].
+
+        Returns ``(raw (m, 7), viol (m, 6))``: raw has length, 0 (turn), altitude, threat, obstacle,
+        no_fly, 0 (attack); viol has collision depth, no-fly depth, 0, climb excess, altitude excursion, 0.
+        Collision depths are maxima over the samples (combine with ``max``); the others add.
+        """
+        a = np.atleast_2d(np.asarray(a, float))
+        b = np.atleast_2d(np.asarray(b, float))
+        m = len(a)
+        s = self.scenario
+        raw = np.zeros((m, len(TERMS)))
+        viol = np.zeros((m, len(VIOLATIONS)))
+        if m == 0:
+            return raw, viol
+        seg = b - a
+        L = np.linalg.norm(seg, axis=1)
+        raw[:, 0] = L
+        M = np.maximum(2, np.ceil(L / self.sample_spacing).astype(np.int64))
+        seg_id = np.repeat(np.arange(m), M)
+        starts = np.concatenate([[0], np.cumsum(M)[:-1]])
+        j = np.arange(seg_id.size) - np.repeat(starts, M)
+        t = (j + 0.5) / np.repeat(M, M)
+        pts = a[seg_id] + t[:, None] * seg[seg_id]
+        # Endpoints join the collision samples only (not the integrals), so node violations count too.
+        cpts = np.vstack([pts, a, b])
+        r = s.vehicle.radius
+        cap = self.influence + r  # beyond the influence distance only "no contact" matters
+        c_obs = s.obstacle_sdf(cpts, cap) - r
+        c_nf = s.no_fly_sdf(cpts, cap) - r
+        n_s = len(pts)
+        inf = self.influence
+        ramp_o = np.clip(1.0 - c_obs[:n_s] / inf, 0.0, 1.0)
+        ramp_n = np.clip(1.0 - c_nf[:n_s] / inf, 0.0, 1.0)
+        per = [ramp_o, ramp_n]
+        cols = [4, 5]
+        if s.threats:
+            per.append(self._threat_field(pts))
+            cols.append(3)
+        if s.dim == 3 and s.vehicle.altitude is not None:
+            per.append(np.abs(s.altitude_agl(pts) - s.vehicle.altitude.cruise))
+            cols.append(2)
+        for col, values in zip(cols, per, strict=True):
+            raw[:, col] = L * np.add.reduceat(values, starts) / M
+        seg_all = np.concatenate([seg_id, np.arange(m), np.arange(m)])
+        depth_o = np.zeros(m)
+        depth_n = np.zeros(m)
+        np.maximum.at(depth_o, seg_all, np.maximum(0.0, -c_obs))
+        np.maximum.at(depth_n, seg_all, np.maximum(0.0, -c_nf))
+        viol[:, 0] = depth_o / inf
+        viol[:, 1] = depth_n / inf
+        if s.dim == 3:
+            horiz = np.linalg.norm(seg[:, :2], axis=1)
+            gamma = np.arctan2(seg[:, 2], horiz)
+            climb = np.radians(s.vehicle.max_climb_deg)
+            dive = np.radians(s.vehicle.max_dive_deg)
+            viol[:, 3] = np.maximum(0.0, gamma - climb) + np.maximum(0.0, -gamma - dive)
+            band = s.vehicle.altitude
+            if band is not None:
+                agl = s.altitude_agl(cpts)
+                exc = np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
+                ex = np.zeros(m)
+                np.maximum.at(ex, seg_all, exc)
+                viol[:, 4] = ex
+        return raw, viol
+
+    def _threat_field(self, pts: np.ndarray) -> np.ndarray:
+        total = np.zeros(len(pts))
+        for th in self.scenario.threats:
+            c = np.zeros(pts.shape[1])
+            c[: len(th.position)] = th.position  # a 2D threat in a 3D world sits on z = 0
+            d = np.maximum(np.linalg.norm(pts - c, axis=1), _THREAT_EPS)
+            total += th.intensity * np.maximum(0.0, th.radius / d - 1.0)
+        return total
+
+    def turn_angles(self, path: np.ndarray) -> np.ndarray:
+        """Horizontal heading change (rad) at each interior node; 0 where a segment has no horizontal extent."""
+        p = _dedupe(path)
+        if len(p) < 3:
+            return np.zeros(0)
+        h = np.diff(p[:, :2], axis=0)
+        return _angle_between(h[:-1], h[1:])
+
+    def final_course(self, path: np.ndarray) -> float | None:
+        """Course (deg clockwise from north) of the last segment with horizontal extent, None if there is none."""
+        p = np.asarray(path, float)
+        h = np.diff(p[:, :2], axis=0)
+        nz = np.flatnonzero(np.linalg.norm(h, axis=1) > 1e-12)
+        if nz.size == 0:
+            return None
+        dx, dy = h[nz[-1]]
+        return math.degrees(math.atan2(dx, dy)) % 360.0
+
+    def attack_terms(self, course_deg: float | None) -> tuple[float, float, float]:
+        """(raw deviation rad, normalised trapezoid, violation rad beyond tolerance) of a final course."""
+        goal = self.scenario.goal
+        if goal.attack_course_deg is None or course_deg is None:
+            return 0.0, 0.0, 0.0
+        dev = abs((course_deg - goal.attack_course_deg + 180.0) % 360.0 - 180.0)
+        tol, full = goal.attack_tolerance_deg, max(self.normalizer.attack_full_deg, goal.attack_tolerance_deg + 1e-9)
+        norm = float(np.clip((dev - tol) / (full - tol), 0.0, 1.0))
+        return math.radians(dev), norm, math.radians(max(0.0, dev - tol))
+
+    def turn_violation(self, theta: np.ndarray) -> np.ndarray:
+        """Excess heading change (rad) over ``max_turn_deg`` per turn."""
+        return np.maximum(0.0, np.asarray(theta) - math.radians(self.scenario.vehicle.max_turn_deg))
+
+    # ---- combination ------------------------------------------------------------------------
+
+    def combine(self, raw: np.ndarray, attack_norm: np.ndarray, viol: np.ndarray):
+        """Vectorised normalisation and weighting: raw (B, 7), attack_norm (B,), viol (B, 6).
+
+        Returns ``(normalized (B, 7), weighted (B, 7), total (B,), penalty (B,))``.
+        """
+        nz = self.normalizer
+        shifted = raw.copy()
+        shifted[:, 0] = raw[:, 0] - nz.d_sg
+        norm = np.clip(shifted / nz.scales(), 0.0, 1.0)
+        norm[:, 6] = attack_norm
+        weighted = norm * self.weights.as_array()
+        return norm, weighted, weighted.sum(axis=1), self.penalty_weight * viol.sum(axis=1)
+
+    def evaluate(self, path: np.ndarray) -> CostBreakdown:
+        """Evaluate one path (n, dim) in metres."""
+        return self.evaluate_batch([path])[0]
+
+    def evaluate_batch(self, paths) -> list[CostBreakdown]:
+        """Evaluate many paths (a list of (n_i, dim) arrays) in one vectorised pass."""
+        raw, att, viol = self.raw_batch(paths)
+        norm, weighted, total, penalty = self.combine(raw, att, viol)
+        nz = self.normalizer
+        shifted = raw.copy()
+        shifted[:, 0] -= nz.d_sg
+        sat = shifted / nz.scales() > 1.0
+        sat[:, 6] = False
+        out = []
+        for i in range(len(raw)):
+            out.append(CostBreakdown(
+                raw=dict(zip(TERMS, raw[i].tolist(), strict=True)),
+                normalized=dict(zip(TERMS, norm[i].tolist(), strict=True)),
+                weighted=dict(zip(TERMS, weighted[i].tolist(), strict=True)),
+                violations=dict(zip(VIOLATIONS, viol[i].tolist(), strict=True)),
+                total=float(total[i]),
+                penalty=float(penalty[i]),
+                saturated=tuple(t for t, f in zip(TERMS, sat[i], strict=True) if f),
+            ))
+        return out
+
+    def objective_batch(self, paths) -> np.ndarray:
+        """``total + penalty`` for each path, without building breakdowns (the colonies' hot path)."""
+        raw, att, viol = self.raw_batch(paths)
+        _, _, total, penalty = self.combine(raw, att, viol)
+        return total + penalty
+
+    def raw_batch(self, paths) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Raw terms (B, 7), normalised attack (B,) and violations (B, 6) of many paths."""
+        paths = [np.atleast_2d(np.asarray(p, float)) for p in paths]
+        B = len(paths)
+        raw = np.zeros((B, len(TERMS)))
+        viol = np.zeros((B, len(VIOLATIONS)))
+        att = np.zeros(B)
+        if B == 0:
+            return raw, att, viol
+        nseg = np.array([max(len(p) - 1, 0) for p in paths])
+        nonempty = [p for p in paths if len(p) > 1]
+        if nonempty:
+            a = np.vstack([p[:-1] for p in nonempty])
+            b = np.vstack([p[1:] for p in nonempty])
+            seg_raw, seg_viol = self.segment_terms(a, b)
+            owner = np.repeat(np.flatnonzero(nseg > 0), nseg[nseg > 0])
+            np.add.at(raw, owner, seg_raw)
+            for col in (2, 3):
+                np.add.at(viol[:, col], owner, seg_viol[:, col])
+            for col in (0, 1, 4):
+                np.maximum.at(viol[:, col], owner, seg_viol[:, col])
+        theta, owner_t, course = self._turns_and_courses(paths)
+        if theta.size:
+            np.add.at(raw[:, 1], owner_t, theta)
+            np.add.at(viol[:, 2], owner_t, self.turn_violation(theta))
+        if self.scenario.goal.attack_course_deg is not None:
+            for i in range(B):
+                dev, norm, exc = self.attack_terms(None if np.isnan(course[i]) else float(course[i]))
+                raw[i, 6], att[i], viol[i, 5] = dev, norm, exc
+        return raw, att, viol
+
+    def _turns_and_courses(self, paths):
+        """All interior heading changes (rad) with their path index, and each path's final course (deg, NaN if none)."""
+        dd = [_dedupe(p) for p in paths]
+        counts = np.array([max(len(p) - 1, 0) for p in dd])
+        course = np.full(len(paths), np.nan)
+        if counts.sum() == 0:
+            return np.zeros(0), np.zeros(0, int), course
+        h = np.vstack([np.diff(p[:, :2], axis=0) for p in dd if len(p) > 1])
+        owner = np.repeat(np.arange(len(dd)), counts)
+        same = owner[:-1] == owner[1:]
+        theta = _angle_between(h[:-1][same], h[1:][same])
+        horiz = np.linalg.norm(h, axis=1) > 1e-12
+        idx = np.flatnonzero(horiz)
+        if idx.size:
+            last = np.full(len(paths), -1)
+            last[owner[idx]] = idx  # later indices overwrite earlier ones: the last horizontal segment
+            ok = last >= 0
+            course[ok] = np.degrees(np.arctan2(h[last[ok], 0], h[last[ok], 1])) % 360.0
+        return theta, owner[:-1][same], course
+
+
+def _dedupe(path) -> np.ndarray:
+    """Drop consecutive repeated waypoints (zero-length segments carry no heading)."""
+    p = np.asarray(path, float)
+    if len(p) < 2:
+        return p
+    keep = np.r_[True, np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-12]
+    return p[keep]
+
+
+def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unsigned angle (rad) between rows of u and v; 0 where either is (near) zero."""
+    nu = np.linalg.norm(u, axis=1)
+    nv = np.linalg.norm(v, axis=1)
+    ok = (nu > 1e-12) & (nv > 1e-12)
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    dot = np.einsum("ij,ij->i", u, v)
+    ang = np.abs(np.arctan2(cross, dot))
+    return np.where(ok, ang, 0.0)

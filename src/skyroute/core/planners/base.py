@@ -1,0 +1,90 @@
+"""The planner contract, declared tunables, and the registry of global planners."""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from ..plan import Plan, Termination
+from ..problem import Problem
+
+
+@dataclass(frozen=True)
+class Param:
+    """A declared tunable: type, open/closed range and default. Drives validation, CLI help and studies."""
+
+    kind: type
+    low: float | None = None
+    high: float | None = None
+    default: Any = None
+    closed: str = "both"  # which ends are included: both | left | right | neither
+    doc: str = ""
+
+    def check(self, owner: str, name: str, value: Any) -> None:
+        ok = isinstance(value, self.kind) and not isinstance(value, bool) or (self.kind is float and isinstance(value, int) and not isinstance(value, bool))
+        if ok and self.kind in (int, float):
+            v = float(value)
+            left_ok = self.low is None or (v >= self.low if self.closed in ("both", "left") else v > self.low)
+            right_ok = self.high is None or (v <= self.high if self.closed in ("both", "right") else v < self.high)
+            ok = math.isfinite(v) and left_ok and right_ok
+        if not ok:
+            lb = "[" if self.closed in ("both", "left") else "("
+            rb = "]" if self.closed in ("both", "right") else ")"
+            lo = "-inf" if self.low is None else f"{self.low:g}"
+            hi = "inf" if self.high is None else f"{self.high:g}"
+            raise ValueError(
+                f"The '{name}' parameter of {owner} must be a{'n' if self.kind is int else ''} "
+                f"{self.kind.__name__} in the range {lb}{lo}, {hi}{rb}. Got {value!r} instead."
+            )
+
+
+class Planner(ABC):
+    """Base of the global planners: ``__init__`` stores hyperparameters only, ``plan`` searches.
+
+    Subclasses declare ``name`` and ``PARAMS``; keyword arguments not given take the declared default.
+    """
+
+    name: ClassVar[str] = "planner"
+    PARAMS: ClassVar[dict[str, Param]] = {}
+    stochastic: ClassVar[bool] = False
+
+    def __init__(self, **params: Any):
+        unknown = set(params) - set(self.PARAMS)
+        if unknown:
+            raise TypeError(f"{type(self).__name__} got unknown parameter(s) {sorted(unknown)}; it takes {sorted(self.PARAMS)}")
+        for key, spec in self.PARAMS.items():
+            setattr(self, key, params.get(key, spec.default))
+        self._validate_params()
+
+    def _validate_params(self) -> None:
+        for key, spec in self.PARAMS.items():
+            spec.check(type(self).__name__, key, getattr(self, key))
+
+    def get_params(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.PARAMS}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items() if v != self.PARAMS[k].default)
+        return f"{type(self).__name__}({args})"
+
+    @abstractmethod
+    def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None) -> Plan:
+        """Search ``problem`` and return a Plan (never raise for an expected failure: it is a status)."""
+
+
+REGISTRY: dict[str, type[Planner]] = {}
+
+
+def register(cls: type[Planner]) -> type[Planner]:
+    """Class decorator adding a planner to the registry under ``cls.name``."""
+    REGISTRY[cls.name] = cls
+    return cls
+
+
+def make_planner(name: str, **params: Any) -> Planner:
+    """A planner instance from its registry name (``lattice``, ``aco``, ``aca``, ...)."""
+    if name not in REGISTRY:
+        raise ValueError(f"unknown planner {name!r}; choose one of {sorted(REGISTRY)}")
+    return REGISTRY[name](**params)

@@ -1,0 +1,98 @@
+"""A planning problem: scenario, lattice, collision world and cost model, bundled once."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .collision import CollisionWorld
+from .cost import CostModel
+from .lattice import Lattice
+from .scenario import Scenario
+from .terms import Weights
+
+
+@dataclass(eq=False)
+class Problem:
+    """What every discrete planner needs; expensive parts are built once and cached.
+
+    ``edge_objective`` is the additive part of the objective per directed lattice edge (n, k): the
+    weighted, normalised per-segment terms plus the penalty of additive violations. Turn and terminal
+    parts are added by :meth:`turn_objective` and :meth:`terminal_objective`, so that for any lattice
+    path ``objective = offset + sum(edges) + sum(turns) + terminal`` exactly, before clipping.
+    """
+
+    scenario: Scenario
+    lattice: Lattice
+    world: CollisionWorld
+    cost: CostModel
+    _memo: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def build(cls, scenario: Scenario, *, resolution: float | None = None, weights: Weights | None = None,
+              cost: CostModel | None = None, world: CollisionWorld | None = None) -> Problem:
+        world = world or CollisionWorld(scenario)
+        lattice = Lattice.build(scenario, resolution, world=world)
+        cost = cost or CostModel(scenario, weights=weights)
+        return cls(scenario, lattice, world, cost)
+
+    def with_weights(self, weights: Weights) -> Problem:
+        """Same lattice and geometry under other weights (edge raw values are reused)."""
+        other = Problem(self.scenario, self.lattice, self.world, self.cost.with_weights(weights))
+        other._memo["edge_raw"] = self.edge_raw
+        return other
+
+    @cached_property
+    def edge_raw(self) -> tuple[np.ndarray, np.ndarray]:
+        """Raw per-edge terms (n, k, 7) and violations (n, k, 6), computed once per undirected edge."""
+        if "edge_raw" in self._memo:
+            return self._memo["edge_raw"]
+        lat = self.lattice
+        n, k = lat.mask.shape
+        src, slot = np.nonzero(lat.mask)
+        dst = lat.neighbors[src, slot]
+        raw = np.zeros((n, k, 7))
+        viol = np.zeros((n, k, 6))
+        r, v = self.cost.segment_terms(lat.points[src], lat.points[dst])
+        raw[src, slot], viol[src, slot] = r, v
+        return raw, viol
+
+    @cached_property
+    def edge_objective(self) -> np.ndarray:
+        """(n, k) additive objective of each directed edge (inf where the edge is absent)."""
+        raw, viol = self.edge_raw
+        nz = self.cost.normalizer
+        w = self.cost.weights.as_array()
+        scales = nz.scales()
+        coef = w / scales
+        coef[1] = coef[6] = 0.0  # turn and attack are not per-edge
+        out = raw @ coef + self.cost.penalty_weight * viol.sum(axis=2)
+        return np.where(self.lattice.mask, out, np.inf)
+
+    @property
+    def objective_offset(self) -> float:
+        """Constant of the length normalisation: -w_length * d_sg / (L_max - d_sg)."""
+        nz = self.cost.normalizer
+        return -self.cost.weights.length * nz.d_sg / (nz.length_max - nz.d_sg)
+
+    def turn_objective(self, theta: np.ndarray) -> np.ndarray:
+        """Objective of heading changes ``theta`` (rad) at interior nodes."""
+        c = self.cost
+        return c.weights.turn * np.asarray(theta) / c.normalizer.turn_max + c.penalty_weight * c.turn_violation(theta)
+
+    def terminal_objective(self, course_deg: np.ndarray) -> np.ndarray:
+        """Objective of arriving with final ``course_deg`` (vectorised; NaN course costs 0)."""
+        c = self.cost
+        course = np.atleast_1d(np.asarray(course_deg, float))
+        if self.scenario.goal.attack_course_deg is None:
+            return np.zeros_like(course)
+        out = np.zeros_like(course)
+        for i, cd in enumerate(course):
+            if math.isnan(cd):
+                continue
+            _, norm, exc = c.attack_terms(float(cd))
+            out[i] = c.weights.attack * norm + c.penalty_weight * exc
+        return out
