@@ -108,10 +108,9 @@ def test_paper_default_is_the_solved_paper_file():
     report = weights_from_file(EXAMPLES / "judgments_paper.toml")
     assert report.consistent and report.aggregation is None and report.experts == ()
     np.testing.assert_allclose(report.weights, by_group(REFERENCE_EIGENVECTOR), rtol=0, atol=1e-12)
-    # PAPER_DEFAULT (core/terms.py) is stored to 10 digits but misses the exact eigenvector by up to
-    # 6.4e-9 (threat 0.0517823741, exact 0.0517823805), so 1e-9 fails until those digits are fixed.
+    # PAPER_DEFAULT (core/terms.py) stores the exact eigenvector to 10 digits.
     np.testing.assert_allclose(
-        report.as_weights().as_array(), Weights.paper_default().as_array(), rtol=0, atol=1e-8
+        report.as_weights().as_array(), Weights.paper_default().as_array(), rtol=0, atol=1e-9
     )
 
 
@@ -147,17 +146,21 @@ def test_one_or_two_criteria_are_always_consistent(n):
 # --- inconsistency and repair -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize(("i", "j", "bad"), [("length", "threat", 1 / 9), ("turn", "attack", 1 / 5), ("altitude", "no_fly", 9)])
+@pytest.mark.parametrize(
+    ("i", "j", "bad"), [("length", "threat", 1 / 9), ("turn", "attack", 1 / 5), ("altitude", "no_fly", 1 / 9)]
+)
 def test_planted_judgment_is_named_and_repaired(i, j, bad):
     matrix, w = planted(i, j, bad)
     with pytest.raises(InconsistentJudgmentsError, match=f"judgment {i}/{j} = ") as caught:
         solve_ahp(matrix)
     assert caught.value.cr >= 0.1
-    assert [(r.i, r.j) for r in caught.value.worst] == [(i, j)]
-    assert "suggest_repair()" in str(caught.value)
+    true = w[TERMS.index(i)] / w[TERMS.index(j)]
+    assert caught.value.worst == [(i, j, pytest.approx(bad), pytest.approx(true))]  # the rest imply it
+    assert str(caught.value).endswith(
+        f"(fitted {true:.2g}); CR = {caught.value.cr:.2g} >= 0.1; revise it or call suggest_repair()"
+    )
 
     repair = suggest_repair(matrix)
-    true = w[TERMS.index(i)] / w[TERMS.index(j)]
     assert repair.changes == (JudgmentChange(i, j, pytest.approx(bad), pytest.approx(true)),)
     assert repair.consistent and repair.cr < 0.1 <= repair.cr_before
     assert solve_ahp(repair.matrix).cr == pytest.approx(repair.cr)
@@ -234,8 +237,8 @@ def test_scale_warns_or_fails_in_strict_mode():
 
 
 def test_typed_reciprocals_are_accepted_and_made_exact():
-    matrix = JudgmentMatrix([[1, 3, 5], [0.33, 1, 2], [0.2, 0.5, 1]], ("a", "b", "c"))
-    assert matrix["b", "a"] == 1 / 3 and matrix["a", "b"] == 3
+    matrix = JudgmentMatrix([[1, 3, 8], [0.33, 1, 2], [0.13, 0.5, 1]], ("a", "b", "c"))
+    assert matrix["b", "a"] == 1 / 3 and matrix["c", "a"] == 1 / 8 and matrix["a", "b"] == 3
     assert not matrix.values.flags.writeable
 
 
@@ -288,7 +291,11 @@ def test_bad_scores(scores, field, message):
 
 def test_bad_options_and_criteria():
     matrix = JudgmentMatrix.from_scores(group_scores())
-    for kwargs, field in [({"method": "power"}, "method"), ({"on_inconsistent": "ignore"}, "on_inconsistent"), ({"cr_threshold": 0}, "cr_threshold")]:
+    for kwargs, field in [
+        ({"method": "power"}, "method"),
+        ({"on_inconsistent": "ignore"}, "on_inconsistent"),
+        ({"cr_threshold": 0}, "cr_threshold"),
+    ]:
         with pytest.raises(ScenarioError) as caught:
             solve_ahp(matrix, **kwargs)
         assert caught.value.field == field
@@ -313,7 +320,9 @@ EXPERT_B = {"a/b": 8, "a/c": 4, "b/c": "1/2"}  # weights (8, 1, 2) / 11
 def test_aggregation_of_judgments_and_priorities():
     ma, mb = (JudgmentMatrix.from_upper_triangle(j, ABC) for j in (EXPERT_A, EXPERT_B))
     aij = aggregate_judgments([ma, mb])
-    assert aij.upper_triangle() == pytest.approx({"a/b": 4, "a/c": 4, "b/c": 1})  # sqrt(2*8), sqrt(4*4), sqrt(2/2)
+    assert aij.upper_triangle() == pytest.approx(
+        {"a/b": 4, "a/c": 4, "b/c": 1}
+    )  # sqrt(2*8), sqrt(4*4), sqrt(2/2)
     np.testing.assert_allclose(solve_ahp(aij).weights, np.array([4, 1, 1]) / 6, atol=1e-14)
 
     # weights 3:1 give a_ab = 2^(3/4) 8^(1/4) = 2^1.5 and a_bc = 2^(3/4) 2^(-1/4) = 2^0.5: w ~ (4, sqrt 2, 1)
@@ -335,16 +344,23 @@ def test_aggregation_of_judgments_and_priorities():
 
 
 def test_aip_and_aij_differ_on_inconsistent_experts():
-    ma = JudgmentMatrix.from_upper_triangle({"a/b": 2, "a/c": 2, "b/c": 2}, ABC)
-    mb = JudgmentMatrix.from_upper_triangle({"a/b": "1/3", "a/c": 5, "b/c": 3}, ABC)
+    # On 3 x 3 matrices the eigenvector equals the row geometric mean, and then AIP = AIJ; take 4 x 4.
+    abcd = ("a", "b", "c", "d")
+    ma = JudgmentMatrix.from_upper_triangle(
+        {"a/b": 2, "a/c": 2, "a/d": 9, "b/c": 2, "b/d": 1, "c/d": 3}, abcd
+    )
+    mb = JudgmentMatrix.from_upper_triangle(
+        {"a/b": "1/3", "a/c": 5, "a/d": 1, "b/c": 3, "b/d": 4, "c/d": 2}, abcd
+    )
     aij = aggregate_judgments([ma, mb])
-    assert aij["a", "b"] == pytest.approx(math.sqrt(2 / 3)) and aij["a", "c"] == pytest.approx(math.sqrt(10))
+    assert aij["a", "b"] == pytest.approx(math.sqrt(2 / 3)) and aij["a", "d"] == pytest.approx(3)
+    assert aij["d", "b"] == pytest.approx(1 / 2)
     ra, rb = solve_ahp(ma, on_inconsistent="accept"), solve_ahp(mb, on_inconsistent="accept")
     aip = aggregate_priorities([ra, rb])
     g = np.sqrt(ra.weights * rb.weights)
     np.testing.assert_allclose(aip.weights, g / g.sum(), atol=1e-15)
-    assert aip.expert_cr == (ra.cr, rb.cr)
-    assert not np.allclose(aip.weights, solve_ahp(aij, on_inconsistent="accept").weights, atol=1e-4)
+    assert aip.expert_cr == (ra.cr, rb.cr) and not aip.consistent
+    assert np.abs(aip.weights - solve_ahp(aij, on_inconsistent="accept").weights).max() > 1e-3
 
 
 # --- files ----------------------------------------------------------------------------------------
@@ -360,7 +376,11 @@ def test_example_files_load():
     for name in ("paper", "experts", "inconsistent"):
         assert load_judgments(EXAMPLES / f"judgments_{name}.toml").criteria == TERMS
     experts = load_judgments(EXAMPLES / "judgments_experts.toml")
-    assert experts.group and [e.name for e in experts.experts] == ["mission planner", "pilot", "safety officer"]
+    assert experts.group and [e.name for e in experts.experts] == [
+        "mission planner",
+        "pilot",
+        "safety officer",
+    ]
     assert [e.weight for e in experts.experts] == [2, 1, 1]
 
 
@@ -380,17 +400,24 @@ def test_experts_file_report():
 
 def test_inconsistent_file_names_file_and_judgment(tmp_path):
     path = EXAMPLES / "judgments_inconsistent.toml"
-    with pytest.raises(InconsistentJudgmentsError, match=r"judgments_inconsistent\.toml: judgment length/threat = 1/5"):
+    with pytest.raises(
+        InconsistentJudgmentsError, match=r"judgments_inconsistent\.toml: judgment length/threat = 1/5"
+    ):
         weights_from_file(path)
     report = weights_from_file(path, on_inconsistent="accept")
     assert not report.consistent and report.cr >= 0.1
-    assert report.to_dict()["repair"] == [{"expert": None, "i": "length", "j": "threat", "old": 0.2, "new": 4.0}]
+    assert report.to_dict()["repair"] == [
+        {"expert": None, "i": "length", "j": "threat", "old": 0.2, "new": 4.0}
+    ]
     assert report.repaired_cr < 0.1
 
     # in a group, the inconsistent expert's own judgments are what can be revised
     body = path.read_text().split("[judgments]")[1]
-    group = write(tmp_path, f'[[experts]]\nname = "sloppy"\n[experts.judgments]{body}\n'
-                  f'[[experts]]\nname = "careful"\n[experts.judgments]{body.replace(chr(34) + "1/5" + chr(34), "4")}')
+    group = write(
+        tmp_path,
+        f'[[experts]]\nname = "sloppy"\n[experts.judgments]{body}\n'
+        f'[[experts]]\nname = "careful"\n[experts.judgments]{body.replace(chr(34) + "1/5" + chr(34), "4")}',
+    )
     report = weights_from_file(group, aggregation="aip", on_inconsistent="accept")
     assert [(c.expert, c.i, c.j) for c in report.repair] == [("sloppy", "length", "threat")]
     with pytest.raises(InconsistentJudgmentsError, match="expert 'sloppy': judgment length/threat"):
@@ -402,21 +429,44 @@ def test_inconsistent_file_names_file_and_judgment(tmp_path):
     [
         ('criteria = ["a", "b"]\n[judgments]\n"a/b" = \n', "line 3, column 9", "not valid TOML"),
         ('criteria = ["a", "b"]\njudgement = 1\n', "judgement", "unknown key"),
-        ('criteria = ["a", "b"]\nmatrix = [[1, 2], ["1/2", 1]]\n[scores]\n"a/b" = 0.5\n', "matrix", "exactly one"),
+        (
+            'criteria = ["a", "b"]\nmatrix = [[1, 2], ["1/2", 1]]\n[scores]\n"a/b" = 0.5\n',
+            "matrix",
+            "exactly one",
+        ),
         ('criteria = ["a", "b"]\n', None, "exactly one"),
         ('criteria = ["a", "a"]\nmatrix = [[1]]\n', "criteria", "duplicate"),
         ('criteria = ["a", "b"]\nmatrix = [[1, 2], [1]]\n', "matrix[1]", "2 numbers"),
         ('criteria = ["a", "b"]\nmatrix = [[1, 2], [2, 1]]\n', "matrix[1][0]", "reciprocal"),
         ('criteria = ["a", "b", "c"]\n[judgments]\n"a/b" = 1\n"a/c" = 1\n', "judgments", '"b/c"'),
         ('criteria = ["a", "b"]\n[scores]\n"a/b" = 0.6\n"b/a" = 0.6\n', 'scores."b/a"', "sum to 1.2"),
-        ('criteria = ["a", "b"]\naggregation = "aip"\nmatrix = [[1, 2], [0.5, 1]]\n', "aggregation", "experts"),
-        ('criteria = ["a", "b"]\n[[experts]]\n[experts.judgments]\n"a/b" = 2\n[[experts]]\n[experts.judgments]\n'
-         '"a/z" = 2\n', 'experts[1].judgments."a/z"', "unknown criterion 'z'"),
-        ('criteria = ["a", "b"]\n[[experts]]\nname = "x"\nmatrix = [[1, 2], [0.5, 1]]\n[experts.scores]\n"a/b" = 0.5\n',
-         "experts[0].matrix", "exactly one"),
-        ('criteria = ["a", "b"]\n[[experts]]\nname = "x"\nmatrix = [[1, 2], [0.5, 1]]\n[[experts]]\nname = "x"\n'
-         'matrix = [[1, 2], [0.5, 1]]\n', "experts[1].name", "twice"),
-        ('criteria = ["a", "b"]\n[[experts]]\nweight = 0\nmatrix = [[1, 2], [0.5, 1]]\n', "experts[0].weight", "> 0"),
+        (
+            'criteria = ["a", "b"]\naggregation = "aip"\nmatrix = [[1, 2], [0.5, 1]]\n',
+            "aggregation",
+            "experts",
+        ),
+        (
+            'criteria = ["a", "b"]\n[[experts]]\n[experts.judgments]\n"a/b" = 2\n[[experts]]\n[experts.judgments]\n'
+            '"a/z" = 2\n',
+            'experts[1].judgments."a/z"',
+            "unknown criterion 'z'",
+        ),
+        (
+            'criteria = ["a", "b"]\n[[experts]]\nname = "x"\nmatrix = [[1, 2], [0.5, 1]]\n[experts.scores]\n"a/b" = 0.5\n',
+            "experts[0].matrix",
+            "exactly one",
+        ),
+        (
+            'criteria = ["a", "b"]\n[[experts]]\nname = "x"\nmatrix = [[1, 2], [0.5, 1]]\n[[experts]]\nname = "x"\n'
+            "matrix = [[1, 2], [0.5, 1]]\n",
+            "experts[1].name",
+            "twice",
+        ),
+        (
+            'criteria = ["a", "b"]\n[[experts]]\nweight = 0\nmatrix = [[1, 2], [0.5, 1]]\n',
+            "experts[0].weight",
+            "> 0",
+        ),
     ],
 )
 def test_bad_file_names_file_and_field(tmp_path, text, field, message):

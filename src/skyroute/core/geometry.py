@@ -268,45 +268,50 @@ class Ellipsoid(Shape):
         return c - r, c + r
 
 
-def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 80) -> np.ndarray:
+def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 90) -> np.ndarray:
     """Exact distance to an axis-aligned ellipsoid centred at 0 (Eberly's method, vectorised bisection).
 
-    The closest point is ``y_i = r_i^2 x_i / (r_i^2 + t)`` for the root ``t`` of
-    ``g(t) = sum (r_i x_i / (r_i^2 + t))^2 - 1``, monotone on ``t > -r_min^2``; the degenerate case
-    (``x`` on the plane of the smallest axis, inside) is handled by the closed form at ``t = -r_min^2``.
+    The closest point is ``y_i = r_i^2 x_i / (r_i^2 - r_0^2 + u)`` for the root ``u > 0`` of
+    ``g(u) = sum (r_i x_i / (r_i^2 - r_0^2 + u))^2 - 1`` (``u = t + r_0^2`` in Eberly's notation, so
+    that ``u`` keeps full relative precision near the smallest-axis plane), bracketed by
+    ``[r_0 x_0, |r x|]``. The degenerate case (``x`` inside, on the plane of the smallest axis, within
+    the evolute) has the closed form at ``u = 0``; it replaces the bisection result there.
     """
     order = np.argsort(radii)
     r = radii[order]
     z = np.abs(x[:, order])
     r0 = r[0]
     inside = ((z / r) ** 2).sum(axis=1) <= 1.0
-    lo = -r0 * r0 + r0 * z[:, 0]
-    hi = -r0 * r0 + np.sqrt(((r * z) ** 2).sum(axis=1))
-    hi = np.maximum(hi, lo)
+    shift = r * r - r0 * r0  # r_i^2 - r_0^2 >= 0
+    lo = r0 * z[:, 0]
+    hi = np.maximum(np.sqrt(((r * z) ** 2).sum(axis=1)), lo)
     for _ in range(iterations):
-        t = 0.5 * (lo + hi)
+        u = 0.5 * (lo + hi)
         with np.errstate(divide="ignore", invalid="ignore"):
-            g = ((r * z / (r * r + t[:, None])) ** 2).sum(axis=1) - 1.0
+            g = ((r * z / (shift + u[:, None])) ** 2).sum(axis=1) - 1.0
         pos = g > 0
-        lo = np.where(pos, t, lo)
-        hi = np.where(pos, hi, t)
-    t = 0.5 * (lo + hi)
+        lo = np.where(pos, u, lo)
+        hi = np.where(pos, hi, u)
+    u = 0.5 * (lo + hi)
     with np.errstate(divide="ignore", invalid="ignore"):
-        y = r * r * z / (r * r + t[:, None])
+        y = r * r * z / (shift + u[:, None])
     y = np.where(np.isfinite(y), y, 0.0)
     dist = np.linalg.norm(y - z, axis=1)
-    # Degenerate branch: z_0 == 0 and the point lies inside the evolute on the smallest-axis plane.
-    deg = z[:, 0] <= 1e-12 * max(r0, 1.0)
+    # Degenerate branch: the point is inside with zero coordinates along every smallest axis (several
+    # axes may share the smallest radius). The closest points then form the set with
+    # y_k = r_k^2 z_k / (r_k^2 - r_0^2) on the other axes when that lies within the ellipsoid.
+    small = shift <= 1e-12 * r0 * r0
+    tiny = 1e-12 * max(r0, 1.0)
+    deg = inside & np.all(z[:, small] <= tiny, axis=1)
     if np.any(deg):
+        big = ~small
         with np.errstate(divide="ignore", invalid="ignore"):
-            denom = r[1:] ** 2 - r0 * r0
-            yk = np.where(denom > 0, r[1:] ** 2 * z[:, 1:] / denom, np.inf)
-            s = 1.0 - ((yk / r[1:]) ** 2).sum(axis=1)
-        ok = deg & (s >= 0) & np.all(np.isfinite(yk), axis=1)
+            yk = r[big] ** 2 * z[:, big] / shift[big]
+        s = 1.0 - ((yk / r[big]) ** 2).sum(axis=1)
+        ok = deg & (s >= 0)
         if np.any(ok):
-            y0 = r0 * np.sqrt(np.maximum(s, 0.0))
-            d_deg = np.sqrt(y0**2 + ((yk - z[:, 1:]) ** 2).sum(axis=1))
-            dist = np.where(ok, np.minimum(dist, d_deg), dist)
+            d_deg = np.sqrt(r0 * r0 * np.maximum(s, 0.0) + ((yk - z[:, big]) ** 2).sum(axis=1))
+            dist = np.where(ok, d_deg, dist)
     return np.where(inside, -dist, dist)
 
 
@@ -480,7 +485,12 @@ class Mesh(Shape):
 
         p = _as_points(points, 3)
         d = mesh_unsigned_distance(self, p)
-        inside = self.winding_number(p) > 0.5
+        # Only points inside the bounding box can be inside the mesh: the winding number is the costly part.
+        lo, hi = self._vertices.min(axis=0), self._vertices.max(axis=0)
+        in_box = np.all((p >= lo) & (p <= hi), axis=1)
+        inside = np.zeros(len(p), bool)
+        if in_box.any():
+            inside[in_box] = self.winding_number(p[in_box]) > 0.5
         return np.where(inside, -d, d)
 
     def aabb(self, dim, zlim):
@@ -535,3 +545,31 @@ def sdf_gradient(shapes, points: np.ndarray, h: float = 1e-6) -> np.ndarray:
     g = ((vals[:d] - vals[d:]) / (2 * scale)).T
     norm = np.linalg.norm(g, axis=1, keepdims=True)
     return np.where(norm > 0, g / np.maximum(norm, 1e-300), 0.0)
+
+
+def outline_xy(shape, segments: int = 96) -> np.ndarray:
+    """Closed horizontal outline (m, 2) of a shape's footprint (the convex hull for meshes), for maps and fences."""
+    t = np.linspace(0, 2 * np.pi, segments + 1)
+    circle = np.column_stack([np.cos(t), np.sin(t)])
+    kind = shape.type
+    if kind in ("circle", "sphere", "cylinder"):
+        return np.asarray(shape.center)[:2] + shape.radius * circle
+    if kind == "cone":
+        return np.asarray(shape.base)[:2] + shape.radius * circle
+    if kind == "annulus":
+        return np.asarray(shape.center) + shape.r_outer * circle
+    if kind == "ellipsoid":
+        return np.asarray(shape.center)[:2] + circle * np.asarray(shape.radii)[:2]
+    if kind == "box":
+        (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], float)
+    if kind == "prism":
+        v = np.asarray(shape.vertices, float)
+        return np.vstack([v, v[:1]])
+    if kind == "mesh":
+        from scipy.spatial import ConvexHull
+
+        v = shape.vertices[:, :2]
+        hull = ConvexHull(v)
+        return np.vstack([v[hull.vertices], v[hull.vertices[:1]]])
+    raise TypeError(f"no outline for {kind}")

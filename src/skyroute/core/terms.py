@@ -83,11 +83,11 @@ class Weights:
 
 # Principal eigenvector of the matrix described in Weights.paper_default (lambda_max = 7.0029, CR = 0.0004).
 PAPER_DEFAULT: dict[str, float] = {
-    "length": 0.2031364498,
-    "turn": 0.2031364498,
-    "altitude": 0.0838894522,
-    "threat": 0.0517823741,
-    "obstacle": 0.2031364498,
-    "no_fly": 0.2031364498,
-    "attack": 0.0517823741,
+    "length": 0.2031364481,
+    "turn": 0.2031364481,
+    "altitude": 0.0838894467,
+    "threat": 0.0517823805,
+    "obstacle": 0.2031364481,
+    "no_fly": 0.2031364481,
+    "attack": 0.0517823805,
 }

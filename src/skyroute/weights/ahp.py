@@ -31,12 +31,16 @@ RANDOM_INDEX: tuple[float, ...] = (
 MAX_CRITERIA = len(RANDOM_INDEX)
 
 # The 1-9 scale and its reciprocals, ascending: what a revised judgment is rounded to.
-SAATY_SCALE: tuple[float, ...] = tuple(1.0 / k for k in range(9, 1, -1)) + tuple(float(k) for k in range(1, 10))
+SAATY_SCALE: tuple[float, ...] = tuple(1.0 / k for k in range(9, 1, -1)) + tuple(
+    float(k) for k in range(1, 10)
+)
 _LOG_SCALE = np.log(SAATY_SCALE)
 
-# Relative tolerance of the reciprocity, unit-diagonal and scale-bound checks. TOML cannot write 1/3
-# as a number, and users type 0.33; the upper triangle is then taken as exact and the lower one rebuilt.
-RECIPROCAL_RTOL = 1e-2
+# Relative tolerance of the reciprocity and scale-bound checks. TOML cannot write 1/3 as a number and
+# users type 0.33; 5% passes every two-decimal reciprocal (0.11 .. 0.5), far below a real mistake
+# (3 against 3 is 800%). The upper triangle is then taken as exact and the lower one rebuilt.
+RECIPROCAL_RTOL = 0.05
+_DIAGONAL_ATOL = 1e-9
 # How far the two scores of one match may miss summing to 1 (0.7 + 0.3 is not exactly 1.0 in floats).
 SCORE_SUM_TOL = 1e-6
 # suggest_repair searches every subset of this many largest-residual judgments for the fewest changes.
@@ -55,7 +59,7 @@ class InconsistentJudgmentsWarning(UserWarning):
 
 
 class JudgmentResidual(NamedTuple):
-    """A judgment ``a[i, j]`` and the ratio ``w_i / w_j`` the priorities fit to it."""
+    """A judgment ``a[i, j]`` and the ratio ``fitted`` that all the other judgments imply for it."""
 
     i: str
     j: str
@@ -83,7 +87,9 @@ def _check_criteria(criteria: Sequence[str]) -> tuple[str, ...]:
     names = tuple(criteria)
     for name in names:
         if not isinstance(name, str) or not name.strip() or "/" in name:
-            raise ScenarioError(f"names must be non-empty strings without '/', got {name!r}", field="criteria")
+            raise ScenarioError(
+                f"names must be non-empty strings without '/', got {name!r}", field="criteria"
+            )
     duplicates = sorted({n for n in names if names.count(n) > 1})
     if duplicates:
         raise ScenarioError(f"duplicate name(s) {duplicates}", field="criteria")
@@ -106,7 +112,7 @@ def _parse_number(value: object, field: str) -> float:
             return float(Fraction(value.strip()))
         except (ValueError, ZeroDivisionError):
             pass
-    raise ScenarioError(f"must be a number or a fraction such as \"1/3\", got {value!r}", field=field)
+    raise ScenarioError(f'must be a number or a fraction such as "1/3", got {value!r}', field=field)
 
 
 def _parse_pair(key: str, criteria: tuple[str, ...], field: str) -> tuple[int, int]:
@@ -137,8 +143,10 @@ def _validate(a: np.ndarray, criteria: tuple[str, ...], strict: bool, label, sta
                 f"{criteria[i]}/{criteria[j]} must be a finite number > 0, got {a[i, j]!r}", field=label(i, j)
             )
     for i in range(n):
-        if abs(a[i, i] - 1.0) > RECIPROCAL_RTOL:
-            raise ScenarioError(f"a criterion compared with itself must be 1, got {a[i, i]:g}", field=label(i, i))
+        if abs(a[i, i] - 1.0) > _DIAGONAL_ATOL:
+            raise ScenarioError(
+                f"a criterion compared with itself must be 1, got {a[i, i]:g}", field=label(i, i)
+            )
     off_scale = []
     for i, j in zip(*np.triu_indices(n, 1), strict=True):
         if abs(a[i, j] * a[j, i] - 1.0) > RECIPROCAL_RTOL:
@@ -167,8 +175,8 @@ class JudgmentMatrix:
     Parameters
     ----------
     values : (n, n) array_like
-        Positive, finite, unit diagonal, reciprocal within ``RECIPROCAL_RTOL``. The upper triangle is
-        kept as given and the lower triangle is rebuilt as its exact reciprocal.
+        Positive, finite, unit diagonal, reciprocal within ``RECIPROCAL_RTOL`` (5%, so typed 0.33
+        passes for 1/3). The upper triangle is kept as given, the lower one rebuilt as its reciprocal.
     criteria : sequence of str
         Names in row order; default the seven cost terms (``TERMS``), so a default matrix is 7 x 7.
     strict : bool
@@ -193,7 +201,8 @@ class JudgmentMatrix:
             raise ScenarioError(f"must be an {n} x {n} array of numbers ({exc})", field="matrix") from None
         if a.shape != (n, n):
             raise ScenarioError(
-                f"shape {a.shape} does not fit the {n} criteria {list(criteria)}; need ({n}, {n})", field="matrix"
+                f"shape {a.shape} does not fit the {n} criteria {list(criteria)}; need ({n}, {n})",
+                field="matrix",
             )
         _validate(a, criteria, self.strict, _matrix_label)
         self._store(a, criteria)
@@ -246,7 +255,9 @@ class JudgmentMatrix:
         return cls._checked(a, criteria, strict)
 
     @classmethod
-    def from_scores(cls, scores: Mapping[str, float | str], criteria: Sequence[str] = TERMS) -> JudgmentMatrix:
+    def from_scores(
+        cls, scores: Mapping[str, float | str], criteria: Sequence[str] = TERMS
+    ) -> JudgmentMatrix:
         """Matrix from Paper A's round-robin match scores (formulas.md §1.5, Eq. 13).
 
         ``scores["a/b"] = s_ab`` in [0, 1] is a's share of the point of its match with b, so
@@ -262,7 +273,9 @@ class JudgmentMatrix:
             i, j = _parse_pair(key, criteria, where)
             value = _parse_number(raw, where)
             if not 0.0 <= value <= 1.0:
-                raise ScenarioError(f"a match score must lie in [0, 1] (a match is worth 1 point), got {raw!r}", field=where)
+                raise ScenarioError(
+                    f"a match score must lie in [0, 1] (a match is worth 1 point), got {raw!r}", field=where
+                )
             if i == j:
                 if abs(value - 0.5) > SCORE_SUM_TOL:
                     raise ScenarioError(f"a criterion scores 0.5 against itself, got {raw!r}", field=where)
@@ -307,14 +320,23 @@ class JudgmentMatrix:
     def upper_triangle(self) -> dict[str, float]:
         """The judgments as ``{"a/b": a_ab}`` for a before b in ``criteria``."""
         c = self.criteria
-        return {f"{c[i]}/{c[j]}": float(self.values[i, j]) for i, j in zip(*np.triu_indices(self.n, 1), strict=True)}
+        return {
+            f"{c[i]}/{c[j]}": float(self.values[i, j])
+            for i, j in zip(*np.triu_indices(self.n, 1), strict=True)
+        }
 
 
 def _require_all_pairs(keys: Mapping[tuple[int, int], str], criteria: tuple[str, ...], where: str) -> None:
     n = len(criteria)
-    missing = [f'"{criteria[i]}/{criteria[j]}"' for i, j in zip(*np.triu_indices(n, 1), strict=True) if (i, j) not in keys]
+    missing = [
+        f'"{criteria[i]}/{criteria[j]}"'
+        for i, j in zip(*np.triu_indices(n, 1), strict=True)
+        if (i, j) not in keys
+    ]
     if missing:
-        raise ScenarioError(f"missing pair(s) {', '.join(missing)}; every pair of criteria needs a value", field=where)
+        raise ScenarioError(
+            f"missing pair(s) {', '.join(missing)}; every pair of criteria needs a value", field=where
+        )
 
 
 def _to_weights(criteria: tuple[str, ...], weights: np.ndarray) -> Weights:
@@ -380,28 +402,24 @@ def _cr(a: np.ndarray) -> float:
     return _consistency(_principal(a)[0], len(a))[1]
 
 
-def _residuals(matrix: JudgmentMatrix, weights: np.ndarray) -> list[JudgmentResidual]:
-    """Upper-triangle judgments sorted by ``|log a_ij - log(w_i / w_j)|``, largest first."""
-    c, a = matrix.criteria, matrix.values
-    rows = [
-        (abs(math.log(a[i, j] * weights[j] / weights[i])), JudgmentResidual(c[i], c[j], float(a[i, j]), float(weights[i] / weights[j])))
-        for i, j in zip(*np.triu_indices(matrix.n, 1), strict=True)
-    ]
-    rows.sort(key=lambda r: -r[0])
-    return [r for _, r in rows]
-
-
 def _worst(matrix: JudgmentMatrix) -> list[JudgmentResidual]:
     """The judgments that fit the rest worst: within half the largest log residual, at most three.
 
-    Residuals are taken against the geometric-mean priorities, the log least-squares fit, whatever
-    the solve method: its residuals are a linear projection of the judgment errors, so one bad
-    judgment among n stands out (residual ``(1 - 2/n) d`` against ``d/n`` for its neighbours), where
-    the eigenvector smears it over its row and column.
+    Residuals ``r_ij = log a_ij - log(w_i / w_j)`` are taken against the geometric-mean priorities,
+    the log least-squares fit, whatever the solve method: they are a linear projection of the
+    judgment errors, so one bad judgment among n stands out (``(1 - 2/n) d`` against ``d/n`` for its
+    neighbours), where the eigenvector smears it over its row and column. Every judgment has leverage
+    ``2/n`` in that fit, so the ratio the other judgments imply is ``a_ij exp(-r_ij / (1 - 2/n))``.
     """
-    ranked = _residuals(matrix, _geometric_mean(matrix.values))
-    top = abs(math.log(ranked[0].value / ranked[0].fitted))
-    return [r for r in ranked[:3] if abs(math.log(r.value / r.fitted)) >= 0.5 * top]
+    a, c, n = matrix.values, matrix.criteria, matrix.n
+    x = np.log(a).mean(axis=1)
+    rows = []
+    for i, j in zip(*np.triu_indices(n, 1), strict=True):
+        r = math.log(a[i, j]) - (x[i] - x[j])
+        rest = float(a[i, j] * math.exp(-r / (1 - 2 / n)))
+        rows.append((abs(r), JudgmentResidual(c[i], c[j], float(a[i, j]), rest)))
+    rows.sort(key=lambda row: -row[0])
+    return [judgment for r, judgment in rows[:3] if r >= 0.5 * rows[0][0]]
 
 
 def _inconsistency_message(worst: list[JudgmentResidual], cr: float, threshold: float) -> str:
@@ -442,11 +460,15 @@ def solve_ahp(
     ------
     InconsistentJudgmentsError
         ``CR >= cr_threshold`` with ``on_inconsistent="raise"``; names the judgments that fit the
-        priorities worst (``worst``) and carries ``cr``.
+        rest worst (largest ``|log a_ij - log(w_i / w_j)|``, listed in ``worst``) and carries ``cr``.
     """
     _check_option("method", method, METHODS)
     _check_option("on_inconsistent", on_inconsistent, ON_INCONSISTENT)
-    if isinstance(cr_threshold, bool) or not isinstance(cr_threshold, int | float) or not 0 < cr_threshold <= 1:
+    if (
+        isinstance(cr_threshold, bool)
+        or not isinstance(cr_threshold, int | float)
+        or not 0 < cr_threshold <= 1
+    ):
         raise ScenarioError(f"must be a number in (0, 1], got {cr_threshold!r}", field="cr_threshold")
     if not isinstance(matrix, JudgmentMatrix):
         matrix = JudgmentMatrix(matrix)
@@ -514,6 +536,8 @@ def suggest_repair(matrix: JudgmentMatrix, cr_threshold: float = 0.1) -> Repair:
     BackendUnavailableError
         cvxpy is not installed.
     """
+    if not isinstance(matrix, JudgmentMatrix):
+        matrix = JudgmentMatrix(matrix)
     before = solve_ahp(matrix, cr_threshold=cr_threshold, on_inconsistent="accept")
     if before.consistent:
         return Repair((), before.cr, before.cr, True, matrix)
@@ -543,7 +567,11 @@ def suggest_repair(matrix: JudgmentMatrix, cr_threshold: float = 0.1) -> Repair:
 
     top = rounded[:_REPAIR_SEARCH]
     for k in range(1, len(top) + 1):
-        passing = [(cr, combo) for combo in itertools.combinations(top, k) if (cr := _cr(revised(combo))) < cr_threshold]
+        passing = [
+            (cr, combo)
+            for combo in itertools.combinations(top, k)
+            if (cr := _cr(revised(combo))) < cr_threshold
+        ]
         if passing:
             return result(min(passing, key=lambda p: p[0])[1])
     for k in range(len(top) + 1, len(rounded) + 1):
@@ -570,7 +598,9 @@ def _same_criteria(items: Sequence, what: str) -> tuple[str, ...]:
     criteria = items[0].criteria
     for k, item in enumerate(items):
         if item.criteria != criteria:
-            raise ScenarioError(f"criteria {list(item.criteria)} differ from {list(criteria)}", field=f"{what}[{k}]")
+            raise ScenarioError(
+                f"criteria {list(item.criteria)} differ from {list(criteria)}", field=f"{what}[{k}]"
+            )
     return criteria
 
 

@@ -84,7 +84,9 @@ class JudgmentSet:
         """The file's matrix, or for a group the experts' aggregated judgments (AIJ)."""
         if not self.group:
             return self.experts[0].matrix
-        return aggregate_judgments([e.matrix for e in self.experts], expert_weights=[e.weight for e in self.experts])
+        return aggregate_judgments(
+            [e.matrix for e in self.experts], expert_weights=[e.weight for e in self.experts]
+        )
 
 
 def _relocated(exc: ScenarioError, source: str, prefix: str) -> ScenarioError:
@@ -116,7 +118,9 @@ def _read_toml(source: str) -> dict:
 def _check_keys(table: dict, allowed: tuple[str, ...], prefix: str, source: str) -> None:
     for key in table:
         if key not in allowed:
-            raise ScenarioError(f"unknown key; expected one of {list(allowed)}", field=prefix + key, source=source)
+            raise ScenarioError(
+                f"unknown key; expected one of {list(allowed)}", field=prefix + key, source=source
+            )
 
 
 def _one_form(table: dict, forms: tuple[str, ...], prefix: str, source: str) -> str:
@@ -125,7 +129,8 @@ def _one_form(table: dict, forms: tuple[str, ...], prefix: str, source: str) -> 
         wanted = ", ".join(f"`{prefix}{k}`" for k in forms)
         got = f"found {', '.join(prefix + k for k in found)}" if found else "found none"
         raise ScenarioError(
-            f"give exactly one of {wanted}; {got}", field=(prefix + found[0]) if found else prefix.rstrip(".") or None,
+            f"give exactly one of {wanted}; {got}",
+            field=(prefix + found[0]) if found else prefix.rstrip(".") or None,
             source=source,
         )
     return found[0]
@@ -174,14 +179,24 @@ def _experts(value: object, criteria: tuple[str, ...], source: str) -> tuple[Exp
         _check_keys(table, _EXPERT_KEYS, prefix, source)
         name = table.get("name", f"expert {k + 1}")
         if not isinstance(name, str) or not name.strip():
-            raise ScenarioError(f"must be a non-empty string, got {name!r}", field=prefix + "name", source=source)
+            raise ScenarioError(
+                f"must be a non-empty string, got {name!r}", field=prefix + "name", source=source
+            )
         if any(e.name == name for e in experts):
             raise ScenarioError(f"expert {name!r} appears twice", field=prefix + "name", source=source)
         weight = table.get("weight", 1.0)
-        if isinstance(weight, bool) or not isinstance(weight, int | float) or not (math.isfinite(weight) and weight > 0):
-            raise ScenarioError(f"must be a number > 0, got {weight!r}", field=prefix + "weight", source=source)
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, int | float)
+            or not (math.isfinite(weight) and weight > 0)
+        ):
+            raise ScenarioError(
+                f"must be a number > 0, got {weight!r}", field=prefix + "weight", source=source
+            )
         form = _one_form(table, FORMS, prefix, source)
-        experts.append(ExpertJudgments(name, _matrix(form, table[form], criteria, source, prefix), float(weight)))
+        experts.append(
+            ExpertJudgments(name, _matrix(form, table[form], criteria, source, prefix), float(weight))
+        )
     return tuple(experts)
 
 
@@ -206,7 +221,9 @@ def load_judgments(path: str | os.PathLike) -> JudgmentSet:
     if form != "experts" and "aggregation" in data:
         raise ScenarioError("applies to [[experts]] files only", field="aggregation", source=source)
     if aggregation not in AGGREGATIONS:
-        raise ScenarioError(f"must be one of {list(AGGREGATIONS)}, got {aggregation!r}", field="aggregation", source=source)
+        raise ScenarioError(
+            f"must be one of {list(AGGREGATIONS)}, got {aggregation!r}", field="aggregation", source=source
+        )
     if form == "experts":
         return JudgmentSet(source, criteria, _experts(data["experts"], criteria, source), True, aggregation)
     matrix = _matrix(form, data[form], criteria, source, "")
@@ -314,7 +331,9 @@ def _solve_checked(matrix, where: str, method: str, cr_threshold: float, on_inco
 def _group_cr(matrices, weights, aggregation: str, method: str, cr_threshold: float) -> float:
     if aggregation == "aij":
         return solve_ahp(aggregate_judgments(matrices, expert_weights=weights), on_inconsistent="accept").cr
-    return max(solve_ahp(m, method=method, cr_threshold=cr_threshold, on_inconsistent="accept").cr for m in matrices)
+    return max(
+        solve_ahp(m, method=method, cr_threshold=cr_threshold, on_inconsistent="accept").cr for m in matrices
+    )
 
 
 def weights_from_file(
@@ -364,7 +383,11 @@ def weights_from_file(
     experts = []
     for e in judgments.experts:
         r = solve_ahp(e.matrix, **lenient)
-        experts.append(ExpertReport(e.name, e.weight, r, None if r.consistent else suggest_repair(e.matrix, cr_threshold)))
+        experts.append(
+            ExpertReport(
+                e.name, e.weight, r, None if r.consistent else suggest_repair(e.matrix, cr_threshold)
+            )
+        )
     matrices = [e.matrix for e in judgments.experts]
     expert_weights = [e.weight for e in judgments.experts]
     if agg == "aij":
@@ -375,7 +398,9 @@ def weights_from_file(
         g = aggregate_priorities([e.result for e in experts], expert_weights=expert_weights)
         worst = max(experts, key=lambda e: e.result.cr)
         if not g.consistent:
-            _solve_checked(judgments.experts[experts.index(worst)].matrix, f"{source}: expert {worst.name!r}", **options)
+            _solve_checked(
+                judgments.experts[experts.index(worst)].matrix, f"{source}: expert {worst.name!r}", **options
+            )
         weights, consistent = g.weights, g.consistent
         lambda_max, ci, cr = worst.result.lambda_max, worst.result.ci, worst.result.cr
 

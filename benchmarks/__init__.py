@@ -1,0 +1,1 @@
+"""skyroute benchmarks: each suite is ``benchmarks/suite_<name>.py`` with ``run(quick=False) -> dict``."""

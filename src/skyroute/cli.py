@@ -1,0 +1,253 @@
+"""The ``skyroute`` command line (typer + rich).
+
+Exit codes: 0 success, 1 the run completed but found no usable path, 2 bad input (one line on stderr
+naming the file, the field and the fix), 3 an internal error (one line; ``SKYROUTE_DEBUG=1`` for the
+traceback).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .errors import SkyrouteError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="UAV path planning that plans, then refines.")
+out_console = Console()
+err_console = Console(stderr=True, highlight=False, soft_wrap=True)
+
+EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
+    err_console.print(f"error: {message}", markup=False)
+    raise typer.Exit(code)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default))
+
+
+def _json_default(x):
+    import numpy as np
+
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def _weights_from(path: Optional[Path]):
+    if path is None:
+        return None
+    from .weights.judgments import weights_from_file
+
+    return weights_from_file(path).as_weights()
+
+
+@app.command()
+def validate(file: Path = typer.Argument(..., help="scenario file (.toml, .json, .yaml)")) -> None:
+    """Check a scenario file and print a one-screen summary."""
+    from .io import load_scenario
+
+    s = load_scenario(file)
+    table = Table(title=f"{s.name} ({file})", show_header=False)
+    table.add_row("dimension", f"{s.dim}D, bounds {list(s.bounds.min)} .. {list(s.bounds.max)} m")
+    course = f", course {s.start.course_deg} deg" if s.start.course_deg is not None else ""
+    table.add_row("start", f"{list(s.start.position)}{course}")
+    attack = f", attack {s.goal.attack_course_deg} ± {s.goal.attack_tolerance_deg} deg" if s.goal.attack_course_deg is not None else ""
+    table.add_row("goal", f"{list(s.goal.position)}{attack}  (straight distance {s.straight_distance:.2f} m)")
+    v = s.vehicle
+    table.add_row("vehicle", f"radius {v.radius} m, speed {v.speed} m/s, turn <= {v.max_turn_deg} deg, climb <= {v.max_climb_deg} deg, dive <= {v.max_dive_deg} deg")
+    for group in ("obstacles", "no_fly"):
+        shapes = getattr(s, group)
+        kinds: dict[str, int] = {}
+        for sh in shapes:
+            kinds[sh.type] = kinds.get(sh.type, 0) + 1
+        table.add_row(group, ", ".join(f"{n} {k}" for k, n in kinds.items()) or "none")
+    table.add_row("threats", ", ".join(t.label(i) for i, t in enumerate(s.threats)) or "none")
+    table.add_row("terrain", "yes" if s.terrain is not None else "none")
+    out_console.print(table)
+    out_console.print("[green]valid[/green]")
+
+
+@app.command()
+def plan(
+    file: Path = typer.Argument(..., help="scenario file"),
+    planner: str = typer.Option("lattice", help="lattice | aco | aca"),
+    resolution: Optional[float] = typer.Option(None, help="lattice spacing (m); default from the world"),
+    seed: Optional[int] = typer.Option(0, help="seed of stochastic planners"),
+    iterations: Optional[int] = typer.Option(None, help="iteration budget of the colonies"),
+    weights: Optional[Path] = typer.Option(None, help="AHP judgments file giving the seven weights"),
+    refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
+    out: Path = typer.Option(Path("out"), help="output folder"),
+    plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
+) -> None:
+    """Plan a global path (and refine it); writes plan.json (and trajectory.json)."""
+    from .core.api import plan as make_plan
+    from .core.plan import Termination
+    from .core.planners import REGISTRY
+    from .io import load_scenario
+
+    if planner not in REGISTRY:
+        _fail(f"--planner: unknown planner {planner!r}; choose one of {', '.join(sorted(REGISTRY))}")
+    scenario = load_scenario(file)
+    w = _weights_from(weights)
+    term = Termination(max_iterations=iterations) if iterations is not None else None
+    with err_console.status(f"planning {scenario.name} with {planner}..."):
+        result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
+    data = result.to_dict()
+    data["scenario_file"] = str(Path(file).resolve())
+    _write_json(out / "plan.json", data)
+    _print_plan(result, out / "plan.json")
+    if plot:
+        from .viz.plan import plot_plan
+
+        plot_plan(result, out / "plan.png")
+    if not result:
+        raise typer.Exit(EXIT_NO_PATH)
+    if refine:
+        from .refine import refine as do_refine
+
+        with err_console.status("refining..."):
+            traj = do_refine(result)
+        tdata = traj.to_dict()
+        tdata["scenario_file"] = str(Path(file).resolve())
+        _write_json(out / "trajectory.json", tdata)
+        rep = traj.report
+        out_console.print(f"refine: [bold]{rep.status}[/bold] — {rep.message or 'ok'}; wrote {out / 'trajectory.json'}")
+        if plot:
+            from .viz.refine import plot_trajectory
+
+            plot_trajectory(traj, result, out / "trajectory.png")
+
+
+def _print_plan(result, path: Path) -> None:
+    table = Table(title=f"{result.planner} on {result.scenario_name}: {result.status.value}")
+    table.add_column("term")
+    table.add_column("raw", justify="right")
+    table.add_column("normalised", justify="right")
+    table.add_column("weighted", justify="right")
+    if result.cost is not None:
+        for t in result.cost.raw:
+            table.add_row(t, f"{result.cost.raw[t]:.4g}", f"{result.cost.normalized[t]:.4f}", f"{result.cost.weighted[t]:.4f}")
+        table.add_row("total", "", "", f"{result.cost.total:.4f}")
+    out_console.print(table)
+    extra = f", {result.iterations} iterations (converged at {result.iterations_to_converge})" if result.iterations else ""
+    out_console.print(f"length {result.length:.3f} m, {len(result.waypoints)} waypoints, {result.inflection_points} inflections{extra}, "
+                      f"{result.wall_time_s * 1e3:.1f} ms; wrote {path}")
+    if result.message:
+        out_console.print(result.message)
+
+
+@app.command("weights")
+def weights_cmd(
+    file: Path = typer.Argument(..., help="judgments file (TOML)"),
+    method: str = typer.Option("eigenvector", help="eigenvector | geometric_mean"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON for machines"),
+) -> None:
+    """AHP weights from expert judgments: weights, lambda_max, CI, CR and repair advice."""
+    from .weights.judgments import weights_from_file
+
+    report = weights_from_file(file, method=method, on_inconsistent="accept")
+    data = report.to_dict()
+    if as_json:
+        sys.stdout.write(json.dumps(data, indent=2, default=_json_default) + "\n")
+        return
+    table = Table(title=f"AHP weights ({method})")
+    table.add_column("criterion")
+    table.add_column("weight", justify="right")
+    for name, w in data["weights"].items():
+        table.add_row(name, f"{w:.4f}")
+    out_console.print(table)
+    ok = "[green]consistent[/green]" if data["consistent"] else "[red]inconsistent[/red]"
+    out_console.print(f"lambda_max {data['lambda_max']:.4f}, CI {data['ci']:.4f}, CR {data['cr']:.4f}: {ok}")
+    for change in data.get("repair") or []:
+        out_console.print(f"  suggest: {change}")
+
+
+@app.command()
+def export(
+    result: Path = typer.Argument(..., help="trajectory.json or plan.json"),
+    fmt: str = typer.Option("qgc", "--format", help="qgc | csv | geojson"),
+    origin: Optional[str] = typer.Option(None, help="geodetic origin LAT,LON,ALT (deg, deg, m AMSL); default: the scenario's"),
+    scenario: Optional[Path] = typer.Option(None, help="scenario file (default: the one recorded in the result)"),
+    altitude_frame: str = typer.Option("relative", help="relative (to home = origin) | amsl"),
+    altitude: float = typer.Option(100.0, help="flight altitude (m) for 2D paths"),
+    out: Optional[Path] = typer.Option(None, help="output file (default: beside the input)"),
+) -> None:
+    """Export a plan or trajectory for a flight stack: QGroundControl .plan, CSV or GeoJSON."""
+    from .export import Origin, export_file
+    from .io import load_scenario
+
+    o = Origin.parse(origin) if origin else None
+    sc = load_scenario(scenario) if scenario else None
+    path = export_file(result, fmt, origin=o, scenario=sc, out=out, altitude_frame=altitude_frame, altitude_m=altitude)
+    out_console.print(f"wrote {path}")
+
+
+@app.command()
+def report(folder: Path = typer.Argument(..., help="results folder (plan, trajectory, simulation or study)")) -> None:
+    """Render a results folder into one self-contained report.html (figures embedded)."""
+    from .report import build_report
+
+    path = build_report(folder)
+    out_console.print(f"wrote {path}")
+
+
+@app.command()
+def bench(
+    suite: str = typer.Argument(..., help="benchmark suite name (see `python -m benchmarks --help`)"),
+    quick: bool = typer.Option(False, "--quick", help="small budget"),
+) -> None:
+    """Run a benchmark suite; writes JSON and markdown under benchmarks/results/."""
+    try:
+        from benchmarks.__main__ import run_suite
+    except ImportError:
+        _fail("benchmarks are run from a source checkout: `python -m benchmarks SUITE` in the repository root")
+    run_suite(suite, quick=quick)
+
+
+def main() -> None:
+    """Entry point: turns library errors into one line and an exit code, never a traceback."""
+    try:
+        rc = app(standalone_mode=False)
+        # Click returns the code of a typer.Exit raised inside a command instead of raising it.
+        sys.exit(rc if isinstance(rc, int) else 0)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except SkyrouteError as exc:
+        err_console.print(f"error: {exc}", markup=False)
+        sys.exit(EXIT_BAD_INPUT)
+    except (KeyboardInterrupt, EOFError):
+        err_console.print("interrupted", markup=False)
+        sys.exit(130)
+    except Exception as exc:  # click usage errors and the unexpected
+        # typer vendors its own click: recognise its usage errors by interface, not by class.
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            hint = ""
+            ctx = getattr(exc, "ctx", None)
+            if ctx is not None:
+                hint = f" (see `{ctx.command_path} --help`)"
+            err_console.print(f"error: {exc.format_message()}{hint}", markup=False)
+            sys.exit(EXIT_BAD_INPUT)
+        if type(exc).__name__ == "Abort":
+            sys.exit(130)
+        if os.environ.get("SKYROUTE_DEBUG"):
+            raise
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        err_console.print(f"internal error: {type(exc).__name__}: {msg} (set SKYROUTE_DEBUG=1 for the traceback)", markup=False)
+        sys.exit(EXIT_INTERNAL)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,23 @@
+"""ACO: Paper A's ant colony (formulas.md §1.6) on the shared colony engine."""
+
+from __future__ import annotations
+
+from ._colony import ColonyPlanner
+from .base import register
+
+
+@register
+class AntColony(ColonyPlanner):
+    """Ant colony optimisation on the lattice (Paper A, Eqs. 15-18).
+
+    Node pheromone, transition ``tau_j^alpha * eta_ij^beta`` with ``eta_j = r / d(j, G)``, ACS local
+    update (``xi``, ``tau0``), global update (``rho``, ``Q / J``) on the iteration-best and global-best
+    paths, ``tau`` clamped to ``[tau_min, tau_max]``. Every parameter and engine choice is documented
+    in :mod:`skyroute.core.planners._colony`; this class adds nothing to the engine's defaults.
+
+    Examples
+    --------
+    >>> AntColony(n_ants=30, alpha=1.0, beta=4.0, rho=0.2)  # doctest: +SKIP
+    """
+
+    name = "aco"

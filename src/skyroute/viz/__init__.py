@@ -1,0 +1,1 @@
+"""Plotting (matplotlib loads only inside this subpackage)."""
