@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import ScenarioError
+from .geometry import dist_to
 from .scenario import Scenario
 from .terms import TERMS, Weights
 
@@ -174,7 +175,7 @@ class CostModel:
         if m == 0:
             return raw, viol
         seg = b - a
-        L = np.linalg.norm(seg, axis=1)
+        L = dist_to(seg, np.zeros(seg.shape[1]))
         raw[:, 0] = L
         M = np.maximum(2, np.ceil(L / self.sample_spacing).astype(np.int64))
         seg_id = np.repeat(np.arange(m), M)
@@ -210,7 +211,7 @@ class CostModel:
         viol[:, 0] = depth_o / inf
         viol[:, 1] = depth_n / inf
         if s.dim == 3:
-            horiz = np.linalg.norm(seg[:, :2], axis=1)
+            horiz = dist_to(seg[:, :2], (0.0, 0.0))
             gamma = np.arctan2(seg[:, 2], horiz)
             climb = np.radians(s.vehicle.max_climb_deg)
             dive = np.radians(s.vehicle.max_dive_deg)
@@ -229,7 +230,7 @@ class CostModel:
         for th in self.scenario.threats:
             c = np.zeros(pts.shape[1])
             c[: len(th.position)] = th.position  # a 2D threat in a 3D world sits on z = 0
-            d = np.maximum(np.linalg.norm(pts - c, axis=1), _THREAT_EPS)
+            d = np.maximum(dist_to(pts, c), _THREAT_EPS)
             total += th.intensity * np.maximum(0.0, th.radius / d - 1.0)
         return total
 
@@ -313,7 +314,10 @@ class CostModel:
         return total + penalty
 
     def raw_batch(self, paths) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Raw terms (B, 7), normalised attack (B,) and violations (B, 6) of many paths."""
+        """Raw terms (B, 7), normalised attack (B,) and violations (B, 6) of many paths.
+
+        All paths are concatenated once so the work is a handful of numpy passes, whatever B is.
+        """
         paths = [np.atleast_2d(np.asarray(p, float)) for p in paths]
         B = len(paths)
         raw = np.zeros((B, len(TERMS)))
@@ -321,47 +325,39 @@ class CostModel:
         att = np.zeros(B)
         if B == 0:
             return raw, att, viol
-        nseg = np.array([max(len(p) - 1, 0) for p in paths])
-        nonempty = [p for p in paths if len(p) > 1]
-        if nonempty:
-            a = np.vstack([p[:-1] for p in nonempty])
-            b = np.vstack([p[1:] for p in nonempty])
+        sizes = np.array([len(p) for p in paths])
+        pts = np.vstack(paths)
+        owner_pt = np.repeat(np.arange(B), sizes)
+        same = owner_pt[:-1] == owner_pt[1:]  # consecutive points of one path form a segment
+        a, b = pts[:-1][same], pts[1:][same]
+        owner = owner_pt[:-1][same]
+        if len(a):
             seg_raw, seg_viol = self.segment_terms(a, b)
-            owner = np.repeat(np.flatnonzero(nseg > 0), nseg[nseg > 0])
             np.add.at(raw, owner, seg_raw)
             for col in (2, 3):
                 np.add.at(viol[:, col], owner, seg_viol[:, col])
             for col in (0, 1, 4):
                 np.maximum.at(viol[:, col], owner, seg_viol[:, col])
-        theta, owner_t, course = self._turns_and_courses(paths)
+        # Turns: between consecutive non-degenerate segments of the same path (repeated points carry no heading).
+        seg = b - a
+        keep = dist_to(seg, np.zeros(seg.shape[1])) > 1e-12
+        h, own = seg[keep][:, :2], owner[keep]
+        pair = own[:-1] == own[1:]
+        theta = _angle_between(h[:-1][pair], h[1:][pair])
         if theta.size:
-            np.add.at(raw[:, 1], owner_t, theta)
-            np.add.at(viol[:, 2], owner_t, self.turn_violation(theta))
+            np.add.at(raw[:, 1], own[:-1][pair], theta)
+            np.add.at(viol[:, 2], own[:-1][pair], self.turn_violation(theta))
         if self.scenario.goal.attack_course_deg is not None:
+            course = np.full(B, np.nan)
+            horiz = np.flatnonzero(dist_to(h, (0.0, 0.0)) > 1e-12)
+            last = np.full(B, -1)
+            last[own[horiz]] = horiz  # fancy assignment keeps the last write: each path's last horizontal segment
+            ok = last >= 0
+            course[ok] = np.degrees(np.arctan2(h[last[ok], 0], h[last[ok], 1])) % 360.0
             for i in range(B):
                 dev, norm, exc = self.attack_terms(None if np.isnan(course[i]) else float(course[i]))
                 raw[i, 6], att[i], viol[i, 5] = dev, norm, exc
         return raw, att, viol
-
-    def _turns_and_courses(self, paths):
-        """All interior heading changes (rad) with their path index, and each path's final course (deg, NaN if none)."""
-        dd = [_dedupe(p) for p in paths]
-        counts = np.array([max(len(p) - 1, 0) for p in dd])
-        course = np.full(len(paths), np.nan)
-        if counts.sum() == 0:
-            return np.zeros(0), np.zeros(0, int), course
-        h = np.vstack([np.diff(p[:, :2], axis=0) for p in dd if len(p) > 1])
-        owner = np.repeat(np.arange(len(dd)), counts)
-        same = owner[:-1] == owner[1:]
-        theta = _angle_between(h[:-1][same], h[1:][same])
-        horiz = np.linalg.norm(h, axis=1) > 1e-12
-        idx = np.flatnonzero(horiz)
-        if idx.size:
-            last = np.full(len(paths), -1)
-            last[owner[idx]] = idx  # later indices overwrite earlier ones: the last horizontal segment
-            ok = last >= 0
-            course[ok] = np.degrees(np.arctan2(h[last[ok], 0], h[last[ok], 1])) % 360.0
-        return theta, owner[:-1][same], course
 
 
 def _dedupe(path) -> np.ndarray:
@@ -375,10 +371,10 @@ def _dedupe(path) -> np.ndarray:
 
 def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Unsigned angle (rad) between rows of u and v; 0 where either is (near) zero."""
-    nu = np.linalg.norm(u, axis=1)
-    nv = np.linalg.norm(v, axis=1)
+    nu = dist_to(u, (0.0, 0.0))
+    nv = dist_to(v, (0.0, 0.0))
     ok = (nu > 1e-12) & (nv > 1e-12)
     cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    dot = np.einsum("ij,ij->i", u, v)
+    dot = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
     ang = np.abs(np.arctan2(cross, dot))
     return np.where(ok, ang, 0.0)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
@@ -44,18 +44,28 @@ def _segments_distance_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
 
 
 def polygon_sdf(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Signed distance of 2D points (n, 2) to a simple polygon (m, 2), negative inside."""
-    a = vertices
-    b = np.roll(vertices, -1, axis=0)
-    dist = _segments_distance_2d(p, a, b).min(axis=1)
-    # Crossing-number parity: a ray towards +x crosses an edge when the edge straddles the point's y.
-    py = p[:, 1:2]
-    px = p[:, 0:1]
-    ay, by = a[None, :, 1], b[None, :, 1]
-    straddle = (ay > py) != (by > py)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = a[None, :, 0] + (py - ay) * (b[None, :, 0] - a[None, :, 0]) / (by - ay)
-    inside = (np.count_nonzero(straddle & (px < x_cross), axis=1) % 2) == 1
+    """Signed distance of 2D points (n, 2) to a simple polygon (m, 2), negative inside.
+
+    One vectorised pass per edge (polygons have few edges, clouds of points are large).
+    """
+    px, py = p[:, 0], p[:, 1]
+    best = np.full(len(p), np.inf)
+    inside = np.zeros(len(p), bool)
+    m = len(vertices)
+    for i in range(m):
+        ax, ay = vertices[i]
+        bx, by = vertices[(i + 1) % m]
+        ex, ey = bx - ax, by - ay
+        wx, wy = px - ax, py - ay
+        t = np.clip((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
+        dx, dy = wx - t * ex, wy - t * ey
+        np.minimum(best, dx * dx + dy * dy, out=best)
+        # Crossing-number parity: a ray towards +x crosses the edge when the edge straddles the point's y.
+        straddle = (ay > py) != (by > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_cross = ax + (py - ay) * ex / (by - ay)
+        inside ^= straddle & (px < x_cross)
+    dist = np.sqrt(best)
     return np.where(inside, -dist, dist)
 
 
@@ -64,6 +74,16 @@ def _extrude(d2: np.ndarray, z: np.ndarray, z_min: float, z_max: float) -> np.nd
     dz = np.maximum(z_min - z, z - z_max)
     outside = np.hypot(np.maximum(d2, 0.0), np.maximum(dz, 0.0))
     return np.minimum(np.maximum(d2, dz), 0.0) + outside
+
+
+def dist_to(p: np.ndarray, c) -> np.ndarray:
+    """Row norms of ``p - c`` computed column by column (numpy's axis=1 reductions on (n, 2|3) arrays are
+    an order of magnitude slower than column arithmetic)."""
+    acc = None
+    for k in range(len(c)):
+        d = p[:, k] - c[k]
+        acc = d * d if acc is None else acc + d * d
+    return np.sqrt(acc)
 
 
 def _as_points(points, dim: int) -> np.ndarray:
@@ -81,6 +101,8 @@ class Shape(_Model):
     """Common interface: ``dim`` (2 or 3, or 0 for 'either'), ``sdf(points)``, ``aabb(zlim)``."""
 
     name: str | None = None
+    # Shapes whose exact distance costs about as much as a bounding-box test skip the culling in union_sdf.
+    _cheap: ClassVar[bool] = False
 
     def label(self, index: int | None = None) -> str:
         kind = getattr(self, "type", "shape")
@@ -103,6 +125,8 @@ class Shape(_Model):
 class Circle(Shape):
     """A disc (2D): ``center`` [x, y] m, ``radius`` m."""
 
+    _cheap: ClassVar[bool] = True
+
     type: Literal["circle"] = "circle"
     center: tuple[FiniteFloat, FiniteFloat]
     radius: PositiveFloat
@@ -113,7 +137,7 @@ class Circle(Shape):
 
     def sdf(self, points):
         p = _as_points(points, 2)
-        return np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1) - self.radius
+        return dist_to(p, self.center) - self.radius
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -122,6 +146,8 @@ class Circle(Shape):
 
 class Sphere(Shape):
     """A ball (3D): ``center`` [x, y, z] m, ``radius`` m."""
+
+    _cheap: ClassVar[bool] = True
 
     type: Literal["sphere"] = "sphere"
     center: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
@@ -133,7 +159,7 @@ class Sphere(Shape):
 
     def sdf(self, points):
         p = _as_points(points, 3)
-        return np.linalg.norm(p - np.asarray(self.center), axis=1) - self.radius
+        return dist_to(p, self.center) - self.radius
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -142,6 +168,8 @@ class Sphere(Shape):
 
 class Box(Shape):
     """Axis-aligned box: ``min``, ``max`` corners (m). In 3D, 2D corners span the whole height."""
+
+    _cheap: ClassVar[bool] = True
 
     type: Literal["box"] = "box"
     min: tuple[FiniteFloat, ...] = Field(min_length=2, max_length=3)
@@ -165,9 +193,14 @@ class Box(Shape):
         p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
         dim = p.shape[1]
         lo, hi = self._corners(dim)
-        q = np.maximum(lo - p, p - hi)  # per-axis signed excess; <= 0 inside along that axis
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-        return outside + np.minimum(q.max(axis=1), 0.0)
+        out2 = np.zeros(len(p))
+        qmax = np.full(len(p), -np.inf)
+        for k in range(dim):
+            q = np.maximum(lo[k] - p[:, k], p[:, k] - hi[k])  # signed excess along axis k; <= 0 inside
+            np.maximum(qmax, q, out=qmax)
+            qp = np.maximum(q, 0.0)
+            out2 += qp * qp
+        return np.sqrt(out2) + np.minimum(qmax, 0.0)
 
     def aabb(self, dim, zlim):
         lo, hi = self._corners(dim)
@@ -179,6 +212,8 @@ class Box(Shape):
 
 class Cylinder(Shape):
     """Vertical cylinder (3D): ``center`` [x, y], ``radius``, ``z_min`` (default 0), ``z_max`` (default top)."""
+
+    _cheap: ClassVar[bool] = True
 
     type: Literal["cylinder"] = "cylinder"
     center: tuple[FiniteFloat, FiniteFloat]
@@ -198,7 +233,7 @@ class Cylinder(Shape):
 
     def sdf(self, points):
         p = _as_points(points, 3)
-        d2 = np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1) - self.radius
+        d2 = dist_to(p, self.center) - self.radius
         return _extrude(d2, p[:, 2], self.z_min, _INF if self.z_max is None else self.z_max)
 
     def aabb(self, dim, zlim):
@@ -224,7 +259,7 @@ class Cone(Shape):
         # to the triangle (0,0), (R,0), (0,H). Inside, the axis edge is not surface, so it is skipped.
         p = _as_points(points, 3)
         b = np.asarray(self.base)
-        rho = np.linalg.norm(p[:, :2] - b[:2], axis=1)
+        rho = dist_to(p, b[:2])
         q = np.column_stack([rho, p[:, 2] - b[2]])
         R, H = self.radius, self.height
         base_a, base_b = np.array([[0.0, 0.0]]), np.array([[R, 0.0]])
@@ -376,6 +411,8 @@ def _polygon_self_intersects(v: np.ndarray) -> bool:
 class Annulus(Shape):
     """A ring: ``center`` [x, y], ``r_inner``, ``r_outer`` (m); ``z_min``, ``z_max`` in 3D (default: full height)."""
 
+    _cheap: ClassVar[bool] = True
+
     type: Literal["annulus"] = "annulus"
     center: tuple[FiniteFloat, FiniteFloat]
     r_inner: NonNegFloat
@@ -391,7 +428,7 @@ class Annulus(Shape):
 
     def sdf(self, points):
         p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
-        rho = np.linalg.norm(p[:, :2] - np.asarray(self.center), axis=1)
+        rho = dist_to(p, self.center)
         mid, half = 0.5 * (self.r_inner + self.r_outer), 0.5 * (self.r_outer - self.r_inner)
         d2 = np.abs(rho - mid) - half
         if p.shape[1] == 2:
@@ -518,11 +555,15 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-_INF,
     out = np.full(len(p), _INF)
     dim = p.shape[1] if p.ndim == 2 else len(p)
     for s in shapes:
-        if cap is None:
+        if cap is None or s._cheap:
             out = np.minimum(out, s.sdf(p))
             continue
         lo, hi = s.aabb(dim, zlim)
-        gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo - p, p - hi)), axis=1)
+        gap2 = np.zeros(len(p))
+        for k in range(dim):
+            g = np.maximum(0.0, np.maximum(lo[k] - p[:, k], p[:, k] - hi[k]))
+            gap2 += g * g
+        gap = np.sqrt(gap2)
         near = gap < cap
         if near.all():
             out = np.minimum(out, s.sdf(p))
