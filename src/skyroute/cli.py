@@ -176,6 +176,54 @@ def weights_cmd(
 
 
 @app.command()
+def simulate(
+    file: Path = typer.Argument(..., help="scenario file"),
+    planner: str = typer.Option("apf-bug2", help="apf | bug2 | apf-bug2"),
+    fault: Optional[list[str]] = typer.Option(None, help="sensor fault interval START:END (s); repeatable"),
+    detection: float = typer.Option(6.0, help="normal sensor detection range (m)"),
+    fault_range: float = typer.Option(2.0, help="detection range during a fault (m)"),
+    no_expanded: bool = typer.Option(False, "--no-expanded", help="disable Paper B's expanded-influence rule during faults"),
+    seed: Optional[int] = typer.Option(0, help="seed of any random disturbance"),
+    out: Path = typer.Option(Path("out"), help="output folder"),
+    plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
+) -> None:
+    """Online local planning (Paper B): APF, Bug2 or APF+Bug2, optionally through sensor faults."""
+    from .core.local import Bug2, PotentialField, PotentialFieldBug2, Sensor
+    from .core.local import simulate as run_simulation
+    from .io import load_scenario
+
+    planners = {"apf": PotentialField, "bug2": Bug2, "apf-bug2": PotentialFieldBug2}
+    if planner not in planners:
+        _fail(f"--planner: unknown local planner {planner!r}; choose one of {', '.join(planners)}")
+    faults = []
+    for item in fault or []:
+        try:
+            a, b = (float(x) for x in item.split(":"))
+        except ValueError:
+            _fail(f"--fault: expected START:END in seconds, got {item!r}")
+        if not (0 <= a < b):
+            _fail(f"--fault: need 0 <= START < END, got {item!r}")
+        faults.append((a, b))
+    scenario = load_scenario(file)
+    sensor = None
+    if faults or no_expanded:
+        sensor = Sensor(detection_range=detection, fault_range=fault_range, faults=tuple(faults),
+                        dead_reckoning=None if no_expanded else "flown")
+    with err_console.status(f"simulating {planner} on {scenario.name}..."):
+        sim = run_simulation(scenario, planners[planner](), sensor=sensor, seed=seed)
+    _write_json(out / "simulation.json", sim.to_dict())
+    out_console.print(f"{planner} on {scenario.name}: [bold]{sim.status.value}[/bold] — length {sim.length:.2f} m, "
+                      f"flight {sim.flight_time_s:.1f} s, min clearance {sim.min_clearance:.3f} m; wrote {out / 'simulation.json'}")
+    if plot:
+        from .viz.local import plot_repulsion_distance, plot_simulation
+
+        plot_simulation(scenario, sim, out / "simulation.png")
+        plot_repulsion_distance(sim, out / "repulsion.png")
+    if not sim:
+        raise typer.Exit(EXIT_NO_PATH)
+
+
+@app.command()
 def export(
     result: Path = typer.Argument(..., help="trajectory.json or plan.json"),
     fmt: str = typer.Option("qgc", "--format", help="qgc | csv | geojson"),

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, ValidationInfo, model_validator
+from pydantic import Field, PrivateAttr, ValidationInfo, model_validator
 
 from ..errors import ScenarioError
 from .geometry import AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
@@ -120,6 +120,7 @@ class Terrain(_Model):
     file: str | None = None
     hills: tuple[Hill, ...] = ()
     base: FiniteFloat = 0.0
+    _grid: tuple | None = PrivateAttr(default=None)  # (x, y, z) of the heightmap file
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
@@ -137,7 +138,7 @@ class Terrain(_Model):
                     raise ValueError("heightmap .npz needs arrays 'x', 'y' and 'z'") from None
             if z.shape != (len(y), len(x)) or not np.all(np.isfinite(z)):
                 raise ValueError(f"heightmap z must be finite with shape (len(y), len(x)) = {(len(y), len(x))}")
-            object.__setattr__(self, "_grid", (x, y, z))
+            self._grid = (x, y, z)
         return self
 
     def height(self, xy: np.ndarray) -> np.ndarray:
@@ -174,6 +175,56 @@ class Origin(_Model):
     alt_amsl: FiniteFloat = 0.0
 
 
+class Event(_Model):
+    """Something the planner does not know before take-off (flight rehearsal, ``skyroute fly``).
+
+    ``kind`` obstacle | no_fly carries a ``shape``; kind threat carries a ``threat``. It appears at
+    ``appear_s`` (s after take-off; default 0) and, with ``hidden = true``, is only perceived once within
+    sensor range. ``velocity`` (m/s) moves it linearly from t = 0 (shapes with a centre or base only).
+    """
+
+    kind: Literal["obstacle", "no_fly", "threat"]
+    shape: AnyShape | None = None
+    threat: Threat | None = None
+    appear_s: NonNegFloat = 0.0
+    hidden: bool = False
+    velocity: Vec | None = Field(default=None, min_length=2, max_length=3)
+    name: str | None = None
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.kind == "threat":
+            if self.threat is None or self.shape is not None:
+                raise ValueError("a threat event needs a `threat` table (kind, position, radius) and no `shape`")
+        elif self.shape is None or self.threat is not None:
+            raise ValueError(f"an {self.kind} event needs a `shape` table (type, ...) and no `threat`")
+        if self.velocity is not None and self.shape is not None and not any(hasattr(self.shape, a) for a in ("center", "base")):
+            raise ValueError(f"a moving event needs a shape with a centre (circle, sphere, cylinder, cone, ellipsoid, annulus), not a {self.shape.type}")
+        return self
+
+    def label(self, index: int | None = None) -> str:
+        inner = self.threat.label(index) if self.threat is not None else self.shape.label(index)
+        return f"event '{self.name}'" if self.name else f"{self.kind} event {inner}"
+
+    def shape_at(self, t: float):
+        """The event's shape moved to time ``t`` (s); the shape itself when it does not move."""
+        if self.velocity is None or self.shape is None:
+            return self.shape
+        v = np.asarray(self.velocity, float)
+        attr = "center" if hasattr(self.shape, "center") else "base"
+        c = np.asarray(getattr(self.shape, attr), float)
+        moved = c + t * v[: len(c)] if len(v) >= len(c) else c + t * np.r_[v, np.zeros(len(c) - len(v))]
+        return self.shape.model_copy(update={attr: tuple(float(x) for x in moved)})
+
+    def threat_at(self, t: float):
+        """The event's threat moved to time ``t`` (s)."""
+        if self.velocity is None or self.threat is None:
+            return self.threat
+        p = np.asarray(self.threat.position, float)
+        v = np.asarray(self.velocity, float)[: len(p)]
+        return self.threat.model_copy(update={"position": tuple(float(x) for x in p + t * v)})
+
+
 class Scenario(_Model):
     """A validated, frozen planning problem (local ENU frame, metres)."""
 
@@ -187,6 +238,7 @@ class Scenario(_Model):
     threats: tuple[Threat, ...] = ()
     terrain: Terrain | None = None
     origin: Origin | None = None
+    events: tuple[Event, ...] = ()
 
     @model_validator(mode="after")
     def _check_world(self):
@@ -214,6 +266,15 @@ class Scenario(_Model):
                         raise ScenarioError(f"{attr} has {len(v)} coordinates in a {dim}D world", field=f"{group}[{i}].{attr}")
                 if shape.type == "ellipsoid" and len(shape.center) != dim:
                     raise ScenarioError(f"center has {len(shape.center)} coordinates in a {dim}D world", field=f"{group}[{i}].center")
+        for i, ev in enumerate(self.events):
+            if ev.shape is not None and dim not in ev.shape.dims:
+                raise ScenarioError(f"a {ev.shape.type} is a {ev.shape.dims[0]}D shape but bounds are {dim}D", field=f"events[{i}].shape")
+            if ev.velocity is not None and len(ev.velocity) != dim:
+                raise ScenarioError(f"needs {dim} components in a {dim}D world", field=f"events[{i}].velocity")
+            if ev.shape is not None and ev.velocity is None:
+                d = float(ev.shape.sdf(self.goal_point[None])[0])
+                if d < self.vehicle.radius:
+                    raise ScenarioError(f"covers the goal {list(self.goal.position)}, which could never be reached; move it", field=f"events[{i}].shape")
         for i, threat in enumerate(self.threats):
             if len(threat.position) not in (2, dim):
                 raise ScenarioError(f"has {len(threat.position)} coordinates in a {dim}D world", field=f"threats[{i}].position")

@@ -1,0 +1,39 @@
+"""Local, step-by-step planners of Paper B: APF, Bug2, APF+Bug2, a faulty range sensor, ``simulate``.
+
+All three planners share one stepping loop (``_stepper.run``) and one distance metric, the surface
+clearance ``sdf - vehicle.radius`` (m).
+"""
+
+from __future__ import annotations
+
+from ..plan import Status as Status
+from ..plan import Termination as Termination
+from ._stepper import Event as Event
+from ._stepper import EventKind as EventKind
+from ._stepper import LocalPlanner as LocalPlanner
+from ._stepper import Mode as Mode
+from .apf import PotentialField as PotentialField
+from .bug2 import Bug2 as Bug2
+from .hybrid import PotentialFieldBug2 as PotentialFieldBug2
+from .sensor import Sensor as Sensor
+from .simulate import Simulation as Simulation
+from .simulate import default_termination as default_termination
+from .simulate import linear_target as linear_target
+from .simulate import simulate as simulate
+
+__all__ = [
+    "Bug2",
+    "Event",
+    "EventKind",
+    "LocalPlanner",
+    "Mode",
+    "PotentialField",
+    "PotentialFieldBug2",
+    "Sensor",
+    "Simulation",
+    "Status",
+    "Termination",
+    "default_termination",
+    "linear_target",
+    "simulate",
+]

@@ -86,10 +86,34 @@ class InstanceOf:
 
 
 @dataclass(frozen=True)
+class TimeIntervals:
+    """A tuple of ``(start_s, end_s)`` pairs of finite floats with ``0 <= start_s < end_s``."""
+
+    def accepts(self, value: Any) -> bool:
+        try:
+            return isinstance(value, tuple) and all(
+                len(p) == 2 and math.isfinite(p[0]) and math.isfinite(p[1]) and 0 <= p[0] < p[1] for p in value
+            )
+        except TypeError:
+            return False
+
+    def describe(self) -> str:
+        return "a sequence of (start_s, end_s) pairs with 0 <= start_s < end_s"
+
+    @staticmethod
+    def normalise(value: Any) -> Any:
+        """Pairs as a tuple of float tuples; anything unconvertible is returned as is, for the error message."""
+        try:
+            return tuple((float(a), float(b)) for a, b in value)
+        except (TypeError, ValueError):
+            return value
+
+
+@dataclass(frozen=True)
 class Param:
     """A hyperparameter: its constraint and, if tunable, the (low, high) range studies sweep."""
 
-    constraint: Interval | Options | Boolean | InstanceOf
+    constraint: Interval | Options | Boolean | InstanceOf | TimeIntervals
     search: tuple[float, float] | None = None
     doc: str = ""
 
