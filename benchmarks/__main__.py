@@ -1,7 +1,7 @@
 """Run benchmark suites and regenerate the README's results section from their JSON.
 
     python -m benchmarks core [--quick]      # one suite -> benchmarks/results/core.json + core.md
-    python -m benchmarks all [--quick]       # every suite
+    python -m benchmarks all [--quick]       # every suite (README untouched)
     python -m benchmarks readme              # rewrite README.md between the results markers
 
 Figures in the README are generated from the committed JSON, never typed by hand.
@@ -125,7 +125,7 @@ def main(argv=None) -> None:
         if args.suite == "all" and not (ROOT / f"suite_{name}.py").is_file():
             continue
         run_suite(name, quick=args.quick)
-    update_readme()
+    # The README is regenerated only on request (`readme`), so a quick or partial run never lands there by accident.
 
 
 if __name__ == "__main__":

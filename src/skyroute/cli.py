@@ -224,6 +224,61 @@ def simulate(
 
 
 @app.command()
+def study(
+    file: Path = typer.Argument(..., help="study file (TOML)"),
+    local_cluster: Optional[int] = typer.Option(None, help="run on a Dask LocalCluster of N worker processes"),
+    cluster: Optional[str] = typer.Option(None, help="run on a Dask scheduler, e.g. tcp://HOST:8786"),
+    workers: Optional[int] = typer.Option(None, help="local process-pool size (default: all cores)"),
+    serial: bool = typer.Option(False, "--serial", help="run in this process (debugging)"),
+    out: Path = typer.Option(Path("out"), help="output folder (results.csv is appended to and resumed)"),
+    plot: bool = typer.Option(True, "--plot/--no-plot", help="write tornado and scatter figures"),
+) -> None:
+    """A weight-sensitivity / Monte-Carlo study; rows stream to OUT/results.csv and a rerun resumes."""
+    from .weights.sensitivity import load_study, monte_carlo_stats, stability_intervals
+    from .weights.study_exec import read_results, run_study
+
+    if local_cluster is not None and cluster is not None:
+        _fail("--local-cluster and --cluster are exclusive; give one")
+    if local_cluster is not None and local_cluster < 1:
+        _fail(f"--local-cluster: need at least 1 worker, got {local_cluster}")
+    st = load_study(file)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "results.csv"
+    executor = "serial" if serial else ("dask" if (local_cluster or cluster) else "process")
+    res = run_study(st, csv_path, executor=executor, workers=local_cluster or workers, cluster_address=cluster, progress=True)
+    rows = read_results(csv_path)
+    summary = {"study": str(file), "total_runs": res.total, "already_done": res.already_done, "ran": res.ran,
+               "no_path": res.no_path, "errors": res.errors, "wall_time_s": res.wall_time_s, "complete": res.complete,
+               "monte_carlo": monte_carlo_stats(rows, variant=None),
+               "stability": [getattr(si, "__dict__", si) if not hasattr(si, "_asdict") else si._asdict() for si in stability_intervals(rows)]}
+    _write_json(out / "summary_study.json", _plain(summary))
+    out_console.print(f"study {st.name}: {res.ran} runs now, {res.already_done} already done, {res.total} in all "
+                      f"({res.no_path} without path, {res.errors} errors); wrote {csv_path}")
+    if plot and rows:
+        from .viz.study import plot_scatter, plot_tornado
+
+        if any(r.get("variant_kind") == "oat" for r in rows):
+            plot_tornado(rows, out / "tornado.png")
+        plot_scatter(rows, out / "scatter.png")
+
+
+def _plain(x):
+    import dataclasses
+
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return _plain(dataclasses.asdict(x))
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, float) and x != x:
+        return None
+    if isinstance(x, float) and x in (float("inf"), float("-inf")):
+        return None
+    return x
+
+
+@app.command()
 def export(
     result: Path = typer.Argument(..., help="trajectory.json or plan.json"),
     fmt: str = typer.Option("qgc", "--format", help="qgc | csv | geojson"),
