@@ -3,87 +3,36 @@
 from __future__ import annotations
 
 import json
-import re
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
+from .core.geometry import BASE_DIR
 from .core.scenario import Scenario
+from .core.validation import scenario_error
 from .errors import ScenarioError
 
 FORMATS = {".toml": "toml", ".json": "json", ".yaml": "yaml", ".yml": "yaml"}
-
-# Advice appended to pydantic's terse messages, keyed by its error type.
-_HINTS = {
-    "missing": "add it",
-    "extra_forbidden": "remove it or check its spelling",
-    "greater_than": "give a larger value",
-    "greater_than_equal": "give a larger value",
-    "less_than_equal": "give a smaller value",
-    "finite_number": "give a finite number (no NaN or inf)",
-    "float_parsing": "give a number",
-    "float_type": "give a number",
-    "too_short": "give the right number of coordinates",
-    "too_long": "give the right number of coordinates",
-}
-
-
-def _field_path(loc: tuple, data: Any) -> str:
-    """Dotted path like ``obstacles[2].radius`` from a pydantic location (tag names dropped)."""
-    out = ""
-    node = data
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-            node = node[part] if isinstance(node, list | tuple) and part < len(node) else None
-            continue
-        if isinstance(node, dict) and part not in node and isinstance(node.get("type"), str) and part == node["type"]:
-            continue  # discriminated-union tag inserted by pydantic, not a user key
-        out += f".{part}" if out else str(part)
-        node = node.get(part) if isinstance(node, dict) else None
-    return out
-
 
 def scenario_from_dict(data: Any, *, source: str | None = None, base_dir: Path | str = ".") -> Scenario:
     """Build a validated ``Scenario`` from plain data; every failure is a ``ScenarioError`` naming the field."""
     if not isinstance(data, dict):
         raise ScenarioError("the document must be a table/mapping of scenario fields", source=source)
+    token = BASE_DIR.set(str(base_dir))
     try:
-        return Scenario.model_validate(data, context={"base_dir": str(base_dir)})
+        return Scenario.model_validate(data)
     except ScenarioError as exc:
-        raise ScenarioError(str(exc), source=source) from None
+        message = str(exc)
+        if exc.field and message.startswith(f"{exc.field}: "):
+            message = message[len(exc.field) + 2 :]
+        raise ScenarioError(message, field=exc.field, source=source) from None
     except ValidationError as exc:
-        err = exc.errors()[0]
-        inner = (err.get("ctx") or {}).get("error")
-        field = _field_path(tuple(err["loc"]), data)
-        if isinstance(inner, ScenarioError):
-            raise ScenarioError(_strip(str(inner), inner.field), field=_join(field, inner.field), source=source) from None
-        msg = err["msg"]
-        if err["type"] == "union_tag_invalid":
-            msg = f"unknown shape type {err['ctx'].get('tag')!r}; expected one of {err['ctx'].get('expected_tags')}"
-        elif err["type"] == "union_tag_not_found":
-            msg = "missing `type`; give one of circle, sphere, box, cylinder, cone, ellipsoid, prism, annulus, mesh"
-        else:
-            msg = re.sub(r"^Value error, ", "", msg)
-            if "input" in err and err["type"] not in ("missing",):
-                msg += f" (got {err['input']!r})" if not isinstance(err["input"], dict) else ""
-            hint = _HINTS.get(err["type"])
-            if hint:
-                msg += f"; {hint}"
-        extra = f" (and {len(exc.errors()) - 1} more problem(s))" if len(exc.errors()) > 1 else ""
-        raise ScenarioError(msg + extra, field=field or None, source=source) from None
+        raise scenario_error(exc, data, source) from None
+    finally:
+        BASE_DIR.reset(token)
 
-
-def _strip(message: str, field: str | None) -> str:
-    return message[len(field) + 2 :] if field and message.startswith(f"{field}: ") else message
-
-
-def _join(outer: str, inner: str | None) -> str | None:
-    if not inner:
-        return outer or None
-    return f"{outer}.{inner}" if outer else inner
 
 
 def parse_document(text: str, fmt: str, *, source: str | None = None) -> Any:

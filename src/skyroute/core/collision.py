@@ -2,7 +2,11 @@
 
 ``CollisionWorld`` is the independent judge of every path: it answers point distances with nearest
 points and whether a segment swept by the vehicle radius (a capsule, i.e. the exact swept volume of a
-ball moving along the segment) touches anything. 2D worlds are embedded in 3D as slabs around z = 0.
+ball moving along the segment) enters anything. Touching a surface is allowed, entering is not, as
+for the lattice (``lattice.py``): a capsule that FCL reports in contact is cleared when its copy moved
+off the surface by ``touch_tolerance`` is free. 2D worlds are embedded in 3D as slabs around z = 0.
+Round shapes that FCL cannot represent exactly are tessellated conservatively, so FCL may report contact
+up to ``tessellation_error`` metres outside the exact shape, never inside it.
 
 Two FCL facts shape this module (python-fcl 0.7): signed-distance mode is wrong for tiny query spheres
 (it reports the distance to a box corner instead of a face), so outside distances use the unsigned mode
@@ -17,19 +21,68 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
-from .geometry import Annulus, Box, Circle, Cone, Cylinder, Ellipsoid, Mesh, Prism, Shape, Sphere
+from .geometry import (
+    Annulus,
+    Box,
+    Circle,
+    Cone,
+    Cylinder,
+    Ellipsoid,
+    Mesh,
+    Prism,
+    Shape,
+    Sphere,
+    sdf_gradient,
+    union_sdf,
+)
 from .scenario import Scenario
 
+_CURVED = (Cone, Ellipsoid)  # convex primitives whose FCL (GJK) distances need refining
 SEGMENTS = 96  # facets per circle when a round shape must be tessellated (circumscribed: conservative)
 _SLAB = 1.0  # half-thickness (m) of the slab that embeds a 2D world in 3D
 
 
+class _MeshModel(fcl.BVHModel):
+    """A BVH model that keeps its triangles (m, 3, 3), so inside/outside can be decided by winding number."""
+
+    triangles_xyz: np.ndarray
+
+
 def _bvh(vertices: np.ndarray, triangles: np.ndarray) -> fcl.BVHModel:
-    model = fcl.BVHModel()
+    model = _MeshModel()
+    model.triangles_xyz = np.asarray(vertices, float)[np.asarray(triangles, int)]
     model.beginModel(len(vertices), len(triangles))
     model.addSubModel(np.asarray(vertices, float), np.asarray(triangles, np.int32))
     model.endModel()
     return model
+
+
+def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalised winding number of points (n, 3) w.r.t. a triangle soup (m, 3, 3): +-1 inside a closed mesh, 0 outside."""
+    out = np.zeros(len(points))
+    chunk = max(1, 2_000_000 // max(len(triangles_xyz), 1))
+    for start in range(0, len(points), chunk):
+        q = points[start : start + chunk]
+        a, b, c = (triangles_xyz[None, :, k, :] - q[:, None, :] for k in range(3))
+        la, lb, lc = (np.sqrt(np.einsum("nmj,nmj->nm", v, v)) for v in (a, b, c))
+        det = np.einsum("nmj,nmj->nm", a, np.cross(b, c))
+        den = (la * lb * lc + np.einsum("nmj,nmj->nm", a, b) * lc + np.einsum("nmj,nmj->nm", b, c) * la
+               + np.einsum("nmj,nmj->nm", c, a) * lb)
+        # A point in a triangle's plane gets 0 from it, not +-1/2 by the sign of a rounding error, so a
+        # point on the surface has |winding| 1/2 (at most 3/4 on an edge), never 1.
+        ang = np.where(np.abs(det) <= 1e-12 * la * lb * lc, 0.0, np.arctan2(det, den))
+        out[start : start + chunk] = ang.sum(axis=1) / (2.0 * np.pi)
+    return out
+
+
+def tessellation_error(shape: Shape) -> float:
+    """How far (m) outside the exact ``shape`` its FCL geometry may reach (0 for exact FCL primitives)."""
+    k = 1.0 / np.cos(np.pi / SEGMENTS) - 1.0
+    if isinstance(shape, Annulus):
+        return k * shape.r_outer  # the outer circumscribed polygon; the inscribed hole errs by less
+    if isinstance(shape, Ellipsoid) and len(shape.radii) == 2:
+        return k * max(shape.radii)
+    return 0.0
 
 
 def triangulate_polygon(vertices: np.ndarray) -> np.ndarray:
@@ -101,8 +154,14 @@ def _annulus_mesh(shape: Annulus, z0: float, z1: float) -> tuple[np.ndarray, np.
 
 
 def fcl_geometry(shape: Shape, dim: int, zlim: tuple[float, float]) -> tuple[object, np.ndarray]:
-    """FCL geometry and translation for ``shape`` (tessellated shapes are placed at the origin)."""
-    z0, z1 = (-_SLAB, _SLAB) if dim == 2 else (zlim[0] - 1.0, zlim[1] + 1.0)
+    """FCL geometry and translation for ``shape`` (tessellated shapes are placed at the origin).
+
+    Shapes without a z range (all of them in 2D) are extruded past the world by at least their own
+    horizontal extent, so that for a point inside, the nearest surface is a side wall, never a cap.
+    """
+    lo, hi = shape.aabb(dim, zlim if dim == 3 else (0.0, 0.0))
+    pad = max(_SLAB, float(np.max(np.asarray(hi, float)[:2] - np.asarray(lo, float)[:2])))
+    z0, z1 = (-pad, pad) if dim == 2 else (zlim[0] - pad, zlim[1] + pad)
     if isinstance(shape, Sphere):
         return fcl.Sphere(shape.radius), np.asarray(shape.center, float)
     if isinstance(shape, Circle):
@@ -193,17 +252,30 @@ class CollisionWorld:
     def __init__(self, scenario: Scenario, *, include_no_fly: bool = True):
         self.scenario = scenario
         self.dim = scenario.dim
+        self.include_no_fly = include_no_fly
         self._objects: list[fcl.CollisionObject] = []
         self._tags: list[tuple[str, int, str]] = []
+        self._shapes: list[Shape] = []
+        self._meshes: dict[int, np.ndarray] = {}  # object index -> triangles (m, 3, 3) of tessellated shapes
         groups = [("obstacles", scenario.obstacles)] + ([("no_fly", scenario.no_fly)] if include_no_fly else [])
         for group, shapes in groups:
             for i, shape in enumerate(shapes):
                 geom, t = fcl_geometry(shape, self.dim, scenario.zlim)
+                if isinstance(geom, _MeshModel):
+                    self._meshes[len(self._objects)] = geom.triangles_xyz + np.asarray(t, float)
                 self._objects.append(fcl.CollisionObject(geom, fcl.Transform(t)))
                 self._tags.append((group, i, shape.label(i)))
+                self._shapes.append(shape)
+        self._terrain_index = -1
         if scenario.terrain is not None:
+            self._terrain_index = len(self._objects)
             self._objects.append(fcl.CollisionObject(_bvh(*terrain_mesh(scenario)), fcl.Transform()))
             self._tags.append(("terrain", 0, "terrain"))
+        extent = float(np.max(scenario.bounds.hi - scenario.bounds.lo))
+        self.touch_tolerance = 1e-9 * max(1.0, extent)
+        """Contacts shallower than this (m) are touching, not entering."""
+        self.tessellation_error = max((tessellation_error(s) for s in self._shapes), default=0.0)
+        """Largest distance (m) by which FCL's geometry reaches outside the exact shapes."""
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         if self._objects:
             self._manager.registerObjects(self._objects)
@@ -231,18 +303,72 @@ class CollisionWorld:
             return d, near, which
         unsigned = fcl.DistanceRequest(enable_nearest_points=True)
         probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
-        for k, p in enumerate(pts):
-            probe.setTranslation(self._lift(p))
+        lifted = np.array([self._lift(p) for p in pts])
+        # A triangle mesh is only a surface to FCL: a point inside is at a positive distance from it.
+        # The sign comes from the winding number (closed meshes) or the terrain height.
+        inside = {}
+        for j, tri in self._meshes.items():
+            lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
+            in_box = np.all((lifted >= lo) & (lifted <= hi), axis=1)
+            inside[j] = np.zeros(n, bool)
+            if in_box.any():
+                inside[j][in_box] = np.abs(winding_numbers(tri, lifted[in_box])) > 0.5
+        if self._terrain_index >= 0:
+            inside[self._terrain_index] = lifted[:, 2] < self.scenario.terrain.height(lifted)
+        for k, p in enumerate(lifted):
+            probe.setTranslation(p)
+            found = []
             for j, obj in enumerate(self._objects):
                 res = fcl.DistanceResult()
                 dj = fcl.distance(obj, probe, unsigned, res)
                 if dj < 0:
-                    dj, nearest = self._penetration(obj, self._lift(p))
+                    dj, nearest = self._penetration(obj, p)
                 else:
                     nearest = res.nearest_points[0]
+                    if j in inside and inside[j][k]:
+                        dj = -dj
+                found.append((dj, j, np.asarray(nearest)))
+            best = min(f[0] for f in found)
+            window = 1e-3 * max(1.0, abs(best))
+            for dj, j, nearest in found:
+                if dj > 0 and dj <= best + window and isinstance(self._shapes[j] if j < len(self._shapes) else None, _CURVED):
+                    dj, nearest = self._refine_curved(self._objects[j], p, dj, nearest)
                 if dj < d[k]:
-                    d[k], which[k], near[k] = dj, j, np.asarray(nearest)[: self.dim]
+                    d[k], which[k], near[k] = dj, j, nearest[: self.dim]
         return d, near, which
+
+    @staticmethod
+    def _refine_curved(obj, p: np.ndarray, d_gjk: float, nearest: np.ndarray) -> tuple[float, np.ndarray]:
+        """Outside distance to a cone or ellipsoid by bisection on the radius of a probe ball.
+
+        FCL's GJK distance to these curved primitives is only good to about 1e-4 m (libccd's stopping
+        rule), while its intersection test is good to about 1e-6 m. GJK's answer is an upper bound (its
+        witness lies in the shape); the bisection tightens it. The nearest point is GJK's witness moved
+        onto the sphere of the refined radius around ``p``.
+        """
+        def hits(radius: float) -> bool:
+            return bool(fcl.collide(obj, fcl.CollisionObject(fcl.Sphere(radius), fcl.Transform(p))))
+
+        hi = d_gjk
+        lo = max(0.0, d_gjk - 1e-3 * max(1.0, d_gjk))
+        for _ in range(8):  # widen the bracket if GJK erred by more than expected
+            if lo <= 0.0 or not hits(lo):
+                break
+            lo = max(0.0, hi - 4.0 * (hi - lo))
+        if lo > 0.0 and hits(lo):
+            return d_gjk, nearest
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if hits(mid):
+                hi = mid
+            else:
+                lo = mid
+        d = 0.5 * (lo + hi)
+        u = nearest - p
+        nu = float(np.linalg.norm(u))
+        return d, (p + u * (d / nu) if nu > 0 else nearest)
 
     @staticmethod
     def _penetration(obj, p: np.ndarray) -> tuple[float, np.ndarray]:
@@ -275,23 +401,96 @@ class CollisionWorld:
         r = self.scenario.vehicle.radius if radius is None else radius
         cap = self._capsule(a, b, r)
         req = fcl.CollisionRequest()
-        return [j for j, obj in enumerate(self._objects) if fcl.collide(obj, cap, req, fcl.CollisionResult())]
+        hits = [j for j, obj in enumerate(self._objects) if fcl.collide(obj, cap, req, fcl.CollisionResult())]
+        if hits:
+            moved = self._moved_off(a, b, r)
+            if moved is not None:
+                hits = [j for j in hits if fcl.collide(self._objects[j], moved, req, fcl.CollisionResult())]
+        if self._meshes or self._terrain_index >= 0:  # wholly inside a mesh: no triangle is touched
+            inside = np.flatnonzero(self._inside_meshes(np.atleast_2d(a), np.atleast_2d(b))[0])
+            hits = sorted(set(hits) | {int(j) for j in inside})
+        return hits
+
+    def _moved_off(self, a: np.ndarray, b: np.ndarray, r: float) -> fcl.CollisionObject | None:
+        """The capsule a-b, shortened by ``touch_tolerance`` at both ends and moved that far along the
+        outward normal at its most critical sample; None when the segment plainly enters a shape.
+
+        If the original only touches surfaces (a waypoint on a face, a segment sliding along one), the
+        copy is clear; if it enters anything by more than twice the tolerance, so does the copy.
+        """
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        tol = self.touch_tolerance
+        t = np.linspace(0.0, 1.0, 33)
+        pts = a + t[:, None] * (b - a)
+        groups = [self.scenario.obstacles] + ([self.scenario.no_fly] if self.include_no_fly else [])
+        shapes = [s for g in groups for s in g]
+        c_shapes = union_sdf(shapes, pts) - r
+        terrain = self.scenario.terrain  # 3D worlds only
+        c_ground = terrain.sdf(pts) - r if terrain is not None else np.full(len(pts), np.inf)
+        c = np.minimum(c_shapes, c_ground)
+        k = int(np.argmin(c))
+        if c[k] < -10.0 * tol - self.tessellation_error:
+            return None
+        if c_ground[k] <= c_shapes[k]:
+            n = np.array([0.0, 0.0, 1.0])  # off the ground: up
+        else:
+            n = sdf_gradient(shapes, pts[k : k + 1])[0]
+        if not np.any(n):
+            return None
+        axis = b - a
+        length = float(np.linalg.norm(axis))
+        shrink = axis / length * min(tol, 0.25 * length) if length > 0 else 0.0 * axis
+        return self._capsule(a + tol * n + shrink, b + tol * n - shrink, r)
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray, radius: float | None = None) -> np.ndarray:
-        """Boolean (n,): whether each swept segment a[k]-b[k] is clear. Continuous (capsule) checks, not sampling."""
+        """Boolean (n,): whether each swept segment a[k]-b[k] is clear. Continuous (capsule) checks, not sampling.
+
+        Clear means the capsule enters no shape; touching a surface (within ``touch_tolerance``) is allowed.
+        """
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         out = np.ones(len(a), bool)
         if not self._objects:
             return out
         r = self.scenario.vehicle.radius if radius is None else radius
         data = fcl.CollisionData(request=fcl.CollisionRequest())
-        for k in range(len(a)):
-            cap = self._capsule(a[k], b[k], r)
+
+        def clear(cap) -> bool:
             data.result = fcl.CollisionResult()
             data.done = False
             self._manager.collide(cap, data, fcl.defaultCollisionCallback)
-            out[k] = not data.result.is_collision
+            return not data.result.is_collision
+
+        for k in range(len(a)):
+            out[k] = clear(self._capsule(a[k], b[k], r))
+            if not out[k]:  # in contact: touching is allowed, entering is not
+                moved = self._moved_off(a[k], b[k], r)
+                out[k] = moved is not None and clear(moved)
+        # A capsule that meets no triangle of a mesh is either wholly outside it or wholly inside.
+        if out.any() and (self._meshes or self._terrain_index >= 0):
+            ids = np.flatnonzero(out)
+            out[ids] = ~self._inside_meshes(a[ids], b[ids]).any(axis=1)
         return out
+
+    def _inside_meshes(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(n, number of objects) bool: whether segment a[k]-b[k], known to cross no surface, lies inside
+        each triangle-mesh object (closed meshes by winding number, the terrain by its height).
+
+        Three interior points are probed and all must be inside: a point exactly on a surface (a
+        segment touching or sliding along a face) has a winding number of 1/2 (3/4 on a concave edge),
+        a point inside has exactly 1."""
+        a3 = np.array([self._lift(q) for q in np.atleast_2d(np.asarray(a, float))]).reshape(-1, 3)
+        b3 = np.array([self._lift(q) for q in np.atleast_2d(np.asarray(b, float))]).reshape(-1, 3)
+        t = np.array([0.25, 0.5, 0.75])
+        p = (a3[:, None, :] + t[None, :, None] * (b3 - a3)[:, None, :]).reshape(-1, 3)
+        inside = np.zeros((len(p), len(self._objects)), bool)
+        for j, tri in self._meshes.items():
+            flat = tri.reshape(-1, 3)
+            in_box = np.all((p >= flat.min(axis=0)) & (p <= flat.max(axis=0)), axis=1)
+            if in_box.any():
+                inside[in_box, j] = np.abs(winding_numbers(tri, p[in_box])) > 0.9
+        if self._terrain_index >= 0:
+            inside[:, self._terrain_index] = p[:, 2] < self.scenario.terrain.height(p)
+        return inside.reshape(len(a3), len(t), -1).all(axis=1)
 
     def first_hit(self, path: np.ndarray, radius: float | None = None) -> Hit | None:
         """The first segment of ``path`` (n, dim) that touches something, or None when the path is clear."""

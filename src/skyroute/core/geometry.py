@@ -13,6 +13,7 @@ In 3D, planar shapes (circle-free: box with 2D corners, cylinder, prism, annulus
 from __future__ import annotations
 
 import math
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
@@ -20,6 +21,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 _INF = math.inf
+# Folder that relative file names (meshes, heightmaps) resolve against while a scenario is validated.
+# A context variable rather than pydantic's validation context, because Scenario's own __init__ (which
+# pydantic also calls from model_validate) cannot forward that context.
+BASE_DIR: ContextVar[str] = ContextVar("skyroute_base_dir", default=".")
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -27,6 +32,14 @@ NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 class _Model(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
+
+    def __eq__(self, other: object) -> bool:
+        # Equal when of the same type with equal fields. Private attributes hold data derived from the
+        # fields (a mesh or heightmap read from its file, caches) and numpy arrays, which would make
+        # pydantic's default comparison fail or raise.
+        if type(self) is not type(other):
+            return NotImplemented
+        return all(getattr(self, k) == getattr(other, k) for k in type(self).model_fields)
 
 
 # --------------------------------------------------------------------------------------------
@@ -430,7 +443,8 @@ class Annulus(Shape):
         p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
         rho = dist_to(p, self.center)
         mid, half = 0.5 * (self.r_inner + self.r_outer), 0.5 * (self.r_outer - self.r_inner)
-        d2 = np.abs(rho - mid) - half
+        # r_inner = 0 is a disc: its centre is not a boundary point.
+        d2 = np.abs(rho - mid) - half if self.r_inner > 0 else rho - self.r_outer
         if p.shape[1] == 2:
             return d2
         zlo = -_INF if self.z_min is None else self.z_min
@@ -477,7 +491,7 @@ class Mesh(Shape):
     def _load(self, info: ValidationInfo):
         from .meshio import load_mesh
 
-        base = Path((info.context or {}).get("base_dir", "."))
+        base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
         path = Path(self.file)
         if not path.is_absolute():
             path = base / path
@@ -497,7 +511,7 @@ class Mesh(Shape):
         return self._triangles
 
     def winding_number(self, points: np.ndarray) -> np.ndarray:
-        """Generalised winding number (1 inside a closed mesh, 0 outside), vectorised over points."""
+        """Generalised winding number (+-1 inside a closed mesh, by its orientation; 0 outside), vectorised over points."""
         p = _as_points(points, 3)
         tri = self._vertices[self._triangles]  # (m, 3, 3)
         out = np.zeros(len(p))
@@ -527,7 +541,7 @@ class Mesh(Shape):
         in_box = np.all((p >= lo) & (p <= hi), axis=1)
         inside = np.zeros(len(p), bool)
         if in_box.any():
-            inside[in_box] = self.winding_number(p[in_box]) > 0.5
+            inside[in_box] = np.abs(self.winding_number(p[in_box])) > 0.5  # either orientation of the triangles
         return np.where(inside, -d, d)
 
     def aabb(self, dim, zlim):

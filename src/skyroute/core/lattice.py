@@ -152,7 +152,11 @@ def _edges_clear(scenario: Scenario, world: CollisionWorld, a, b, ca, cb, depth:
     ok = np.zeros(m, bool)
     undecided = np.ones(m, bool)
     L = np.linalg.norm(b - a, axis=1)
-    certified = ca + cb >= L
+    # FCL is the judge of every path and its round shapes are tessellated conservatively: the analytic
+    # certificates must clear them by the tessellation error (0 in worlds of exact FCL primitives), so
+    # that every lattice edge also passes ``world.segments_clear``.
+    margin = 2.0 * world.tessellation_error * (1.0 + 1e-6)
+    certified = ca + cb >= L + margin
     ok[certified] = True
     undecided[certified] = False
     n_cert = int(certified.sum())
@@ -166,7 +170,7 @@ def _edges_clear(scenario: Scenario, world: CollisionWorld, a, b, ca, cb, depth:
         samples = a[ids, None, :] + t[None, :, None] * (b[ids] - a[ids])[:, None, :]
         c = scenario.clearance(samples.reshape(-1, a.shape[1])).reshape(len(ids), parts + 1)
         blocked = np.any(c < -_TOUCH, axis=1)
-        covered = np.all(c[:, :-1] + c[:, 1:] >= (L[ids] / parts)[:, None], axis=1)
+        covered = np.all(c[:, :-1] + c[:, 1:] >= (L[ids] / parts)[:, None] + margin, axis=1)
         undecided[ids[blocked]] = False
         good = covered & ~blocked
         ok[ids[good]] = True

@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, PrivateAttr, ValidationInfo, model_validator
+from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
 
 from ..errors import ScenarioError
-from .geometry import AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
+from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
 
 Vec = tuple[FiniteFloat, ...]
 
@@ -127,7 +127,7 @@ class Terrain(_Model):
         if self.file is None and not self.hills:
             raise ValueError("give either a heightmap `file` or a list of `hills`")
         if self.file is not None:
-            base = Path((info.context or {}).get("base_dir", "."))
+            base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
             path = Path(self.file) if Path(self.file).is_absolute() else base / self.file
             if not path.is_file():
                 raise ValueError(f"heightmap {self.file!r} not found (paths are relative to the scenario file)")
@@ -239,6 +239,17 @@ class Scenario(_Model):
     terrain: Terrain | None = None
     origin: Origin | None = None
     events: tuple[Event, ...] = ()
+
+    def __init__(self, **data):
+        # Direct construction reports like file loading: one ScenarioError naming the field.
+        try:
+            super().__init__(**data)
+        except ScenarioError:
+            raise
+        except ValidationError as exc:
+            from .validation import scenario_error
+
+            raise scenario_error(exc, data) from None
 
     @model_validator(mode="after")
     def _check_world(self):

@@ -7,37 +7,52 @@ is the global-update policy (ACS form on the iteration-best and global-best path
 
 Engineering choices (formulas.md §3 leaves them open; DESIGN.md "Global planners"):
 
-* All ants advance together: each step is a handful of numpy operations on ``(n_ants, k)`` arrays;
-  next nodes are drawn by inverse transform (cumulative weights against one uniform per ant). Finished
-  and stuck ants are parked on a sink node whose weights are all zero, so no array is ever compacted.
+* All ants advance together: each step is a few dozen numpy operations on ``(n_ants, k)`` arrays, and
+  the next nodes of all ants are drawn at once by an exponential race (``argmin E / w`` with
+  ``E ~ Exp(1)``, which picks each slot with probability ``w / sum(w)``). Ants that arrive or get stuck
+  (no unvisited usable neighbour: dropped, never backtracked) keep stepping with ``live = False``, which
+  is cheaper than compacting arrays. On small lattices ``(1/eta + turn)^beta`` and the score increment
+  are tabulated per (node, previous heading, slot), so a step's desirability is one lookup.
 * Ants are scored while they walk, from ``Problem.edge_objective`` plus the exact turn objective of
   every heading change and the terminal objective of the final course: the same number
   ``CostModel.evaluate(path).objective`` gives, before the clipping of saturated terms (the quantity
   ``LatticeSearch`` minimises too). The plan's cost is re-evaluated with ``CostModel.evaluate``.
-* ``distance="euclidean"`` is Paper A's ``eta_j = 1/d(j, G)`` (Eq. 18). ``"geodesic"`` replaces the
-  straight-line distance by the lattice cost-to-go (a reverse Dijkstra from the goal over
-  ``edge_objective``, once per problem), which knows about walls and costly zones. Either way ``eta`` is
-  made dimensionless as ``r / d`` (``r`` the lattice resolution), i.e. 1 one step from the goal, which is
-  the scale ACA's potential-field term is written against.
+* ``distance="euclidean"`` is Paper A's ``eta_j = r / d(j, G)`` (Eq. 18, made dimensionless by the
+  lattice resolution ``r``). ``"geodesic"`` (default) measures a move by its reduced cost against the
+  lattice cost-to-go ``h`` (a reverse Dijkstra from the goal over ``edge_objective``, once per problem):
+  ``eta_ij = r / (r + x_ij)``, ``x_ij`` the metres of equivalent flight the move wastes over the
+  cheapest continuation. ``1/d`` barely separates neighbours far from the goal (their distances differ
+  by one step in thirty), which is the weakness Paper A's field term patches; the reduced cost separates
+  them everywhere and knows about walls and costly zones. See :func:`base_eta`.
 * ``turn_gain`` makes the step aware of the heading change it would make: the move's turn objective,
-  converted to metres at the world's cost per metre, is added to the heuristic's distance,
-  ``eta <- 1 / (1/eta + turn_gain * t / (c r))``. 0 gives Paper A's heading-blind rule. The turn term is
-  a large part of Paper A's cost, so heading-blind ants need many more iterations to unlearn zigzags.
+  converted to metres at the world's objective per metre ``c``, is added to the distance in ``eta``,
+  ``1/eta <- 1/eta + turn_gain * t / (c r)``. 0 gives Paper A's heading-blind rule. Turns are a large
+  part of Paper A's cost (a 45 deg turn weighs as much as about 7 m of extra flight on paper_2d), and
+  heading-blind ants spend their iterations unlearning zigzags.
 * Pheromone is dimensionless: a path of objective ``J`` deposits ``Q * J_ref / J`` (Paper A's ``Q/J``
   with ``J`` relative to ``J_ref``, the best objective of the first iteration that reached the goal), so
   ``rho``, ``Q``, ``tau0``, ``tau_min``, ``tau_max`` mean the same on a world whose objective is 0.09 and
   on one whose turn penalties make it 400. ``tau`` starts at ``tau0`` and stays in ``[tau_min, tau_max]``
   (MAX-MIN bounds, Stützle & Hoos 2000, against stagnation).
+* ACS local update (Eq. 16) once per ant and node it passed, after the iteration's walks (the ants
+  move simultaneously, so "as it passes" would only change which of them see it).
+* Branch and bound: once a best path exists, a walk whose objective so far plus the cost-to-go lower
+  bound exceeds it is abandoned (checked every second step): it cannot become the best path (at most a
+  worse iteration-best). This keeps an iteration as long as its best walk, not its worst; the
+  history's mean is over the ants that arrived.
+* MAX-MIN trail reinitialisation: after ``restart_after`` iterations without improvement ``tau`` is
+  reset to ``tau0`` (the best path is kept), so a colony that has locked onto one route explores again.
 * Nodes from which the goal cannot be reached are never entered; a walk is capped at
   ``max_steps_factor`` times the fewest lattice steps from start to goal. A goal the lattice does not
-  connect to the start returns NO_PATH at once.
+  connect to the start returns NO_PATH at once; if no ant arrives within the budget, NO_PATH (or
+  TIMEOUT when the time limit ended the run).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -49,6 +64,7 @@ from ..problem import Problem
 from .base import Param, Planner
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost edges as edges
+_TABLE_MAX = 2_000_000  # largest (node, previous heading, slot) table the walk tabulates (entries)
 _HEADING_DECIMALS = 9  # headings (rad) equal to this many decimals share one turn-table entry
 
 COLONY_PARAMS: dict[str, Param] = {
@@ -61,10 +77,11 @@ COLONY_PARAMS: dict[str, Param] = {
     "tau0": Param(float, 0.0, None, 1.0, closed="neither", doc="initial pheromone and local-update target"),
     "tau_min": Param(float, 0.0, None, 0.05, closed="neither", doc="lower pheromone bound"),
     "tau_max": Param(float, 0.0, None, 4.0, closed="neither", doc="upper pheromone bound"),
-    "turn_gain": Param(float, 0.0, 100.0, 1.0, doc="weight of the move's own turn cost in the step (0: heading-blind)"),
+    "turn_gain": Param(float, 0.0, 100.0, 0.15, doc="weight of the move's own turn cost in the step (0: heading-blind)"),
     "distance": Param(str, default="geodesic", doc="distance in eta: euclidean (Paper A) or geodesic (lattice cost-to-go)"),
     "max_steps_factor": Param(float, 1.0, 1000.0, 4.0, doc="walk cap, times the fewest lattice steps start-goal"),
     "max_iterations": Param(int, 0, None, 50, doc="iterations when no Termination is given (K of ACA)"),
+    "restart_after": Param(int, 0, None, 10, doc="iterations without improvement before tau is reset to tau0 (0: never)"),
 }
 
 DISTANCES = ("euclidean", "geodesic")
@@ -74,7 +91,7 @@ DISTANCES = ("euclidean", "geodesic")
 class ColonyGraph:
     """Lattice arrays in the layout the walk needs, built once per problem (``problem._memo``).
 
-    Row ``n`` is a sink: absent neighbours point to it, and finished or stuck ants are parked on it.
+    Row ``n`` is a sink: absent neighbours point to it, and its own slots are all absent.
 
     Attributes
     ----------
@@ -100,6 +117,7 @@ class ColonyGraph:
     togo: np.ndarray
     unit: np.ndarray
     per_metre: float
+    _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def of(cls, problem: Problem) -> ColonyGraph:
@@ -108,6 +126,22 @@ class ColonyGraph:
         if graph is None:
             graph = problem._memo["colony_graph"] = cls._build(problem)
         return graph
+
+    def lookup(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flat tables per (node, previous heading, slot) for the walk's fast path, built once.
+
+        Returns the neighbour, the table row it leads to (``(neighbour * H + heading) * k``) and the
+        score increment (edge objective plus the turn objective from the previous heading).
+        """
+        if "lookup" not in self._cache:
+            n1, k = self.nbr.shape
+            H = self.turn.shape[0]
+            shape = (n1, H, k)
+            nbr3 = np.broadcast_to(self.nbr[:, None, :], shape)
+            next_row = (nbr3 * H + self.heading[:, None, :]) * k
+            gain = self.edge[:, None, :] + self.turn[:, self.heading].transpose(1, 0, 2)
+            self._cache["lookup"] = (nbr3.ravel(), next_row.ravel(), gain.ravel())
+        return self._cache["lookup"]
 
     @classmethod
     def _build(cls, problem: Problem) -> ColonyGraph:
@@ -171,7 +205,11 @@ class ColonyPlanner(Planner):
 
     ``plan`` runs ``termination`` (default ``Termination(max_iterations=self.max_iterations)``)
     iterations of ``n_ants`` walks, scores them exactly, updates the pheromone, and returns the best
-    walk as a Plan whose history holds the best-so-far and mean objective of each iteration.
+    walk as a Plan: ``history_best`` is the best-so-far objective after each iteration (inf before the
+    first arrival), ``history_mean`` the mean objective of the ants that arrived (NaN if none), both
+    the additive objective the search minimises (``CostModel.evaluate(path).objective`` unless a term
+    saturates; the plan's ``cost`` is the evaluated one). ``extra`` holds ``search_objective``, the
+    lattice ``nodes``, ``max_steps`` and ``arrivals_last``. ``seed=None`` draws a seed and records it.
     """
 
     PARAMS: ClassVar[dict[str, Param]] = COLONY_PARAMS
@@ -193,9 +231,9 @@ class ColonyPlanner(Planner):
     def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray:
         """Desirability ``eta``: (n,) per node entered, or (n, k) per (node, slot); dimensionless.
 
-        The default is Paper A's Eq. 18, ``eta_j = r / d(j, G)`` with ``d`` the straight-line or the
-        lattice (``distance="geodesic"``) distance and ``r`` the resolution. ``iteration`` is 0-based
-        and ``K`` the iteration budget.
+        The default is :func:`base_eta` for ``self.distance`` (Paper A's Eq. 18 for ``"euclidean"``).
+        ``iteration`` is 0-based and ``K`` the iteration budget. Return the same array object when
+        nothing changed: the engine then reuses its inverse.
         """
         return base_eta(problem, self.distance)
 
@@ -235,16 +273,19 @@ class ColonyPlanner(Planner):
                                         "(try a finer resolution or check the world)")
         K = term.max_iterations if term.max_iterations is not None else self.max_iterations
         max_steps = int(min(lat.n_nodes, math.ceil(self.max_steps_factor * graph.hops[lat.start])))
-        tau = np.full(lat.n_nodes + 1, float(self.tau0))
-        tau[-1] = 0.0  # the sink is never attractive
+        tau = np.full(lat.n_nodes + 1, float(self.tau0))  # the last entry is the sink's (never drawn)
         hist_best: list[float] = []
         hist_mean: list[float] = []
         best_nodes, best_j, j_ref = None, math.inf, None
         iteration = stall = 0
-        arrivals_last = 0
+        arrivals_last = since = restarts = 0
+        eta = inv_eta = weights = None
         while not term.done(iteration, stall):
-            eta = self.heuristic(problem, iteration, K)
-            walks = walk(graph, problem, tau, eta, self, rng, max_steps)
+            new_eta = self.heuristic(problem, iteration, K)
+            if new_eta is not eta:  # a static heuristic is inverted and tabulated once
+                eta, inv_eta = new_eta, inverse_eta(graph, new_eta)
+                weights = step_weights(graph, inv_eta, self, lat.resolution)
+            walks = walk(graph, problem, tau, inv_eta, self, rng, max_steps, best_j, weights)
             iteration += 1
             arrived = np.flatnonzero(walks.arrived)
             arrivals_last = int(arrived.size)
@@ -262,7 +303,12 @@ class ColonyPlanner(Planner):
                 stall += 1
                 hist_mean.append(math.nan)
             hist_best.append(best_j)
-        stats = {"arrivals_last": arrivals_last, "max_steps": max_steps, "distance": self.distance}
+            since = 0 if stall == 0 else since + 1
+            if self.restart_after and since >= self.restart_after:
+                tau[:] = self.tau0  # MMAS trail reinitialisation: the colony has stagnated; the best path is kept
+                since = 0
+                restarts += 1
+        stats = {"arrivals_last": arrivals_last, "restarts": restarts, "max_steps": max_steps, "distance": self.distance}
         if best_nodes is None:
             status = Status.TIMEOUT if term.timed_out() else Status.NO_PATH
             return self._result(problem, status, empty, t0, seed, hist_best, hist_mean, iteration,
@@ -286,88 +332,164 @@ class ColonyPlanner(Planner):
 
 
 def base_eta(problem: Problem, kind: str) -> np.ndarray:
-    """Paper A's ``eta_j = r / d(j, G)`` (n,), dimensionless; 0 where the goal is unreachable.
+    """Dimensionless move desirability before pheromone and turns: (n,) or (n, k); 0 where the goal is unreachable.
 
-    ``kind="euclidean"``: ``d`` is the straight-line distance (m). ``"geodesic"``: ``d`` is the
-    lattice cost-to-go divided by the world's objective per metre, i.e. metres of equivalent flight.
-    ``d`` is floored at ``r / 2`` so the goal's own ``eta`` is finite (2).
+    ``kind="euclidean"``: Paper A's Eq. 18, ``eta_j = r / d(j, G)`` (n,), ``d`` the straight-line
+    distance floored at ``r / 2`` so the goal's own ``eta`` is finite. ``"geodesic"``: per (node,
+    slot), ``eta_ij = r / (r + x_ij)`` with ``x_ij = (e_ij + h_j - h_i) / c`` the move's reduced
+    cost in metres: ``e_ij`` its edge objective, ``h`` the lattice cost-to-go, ``c`` the objective per
+    metre. A move on a cheapest route has ``x = 0`` and ``eta = 1``; one that wastes a lattice step's
+    worth of cost has ``eta = 1/2``. Unlike ``1/d``, this separates good from bad moves as sharply far
+    from the goal as near it, and it sees walls and costly zones.
     """
     key = ("colony_eta", kind)
     eta = problem._memo.get(key)
     if eta is None:
         g = ColonyGraph.of(problem)
         r = problem.lattice.resolution
-        d = g.dist if kind == "euclidean" else g.togo / g.per_metre
-        eta = np.where(np.isfinite(g.hops), r / np.maximum(d, 0.5 * r), 0.0)
+        n = problem.lattice.n_nodes
+        if kind == "euclidean":
+            eta = np.where(np.isfinite(g.hops), r / np.maximum(g.dist, 0.5 * r), 0.0)
+        else:
+            togo = np.append(g.togo, np.inf)
+            with np.errstate(invalid="ignore"):
+                reduced = (g.edge[:n] + togo[g.nbr[:n]] - g.togo[:, None]) / g.per_metre
+                eta = np.where(np.isfinite(reduced) & problem.lattice.mask, r / (r + np.maximum(reduced, 0.0)), 0.0)
         eta.setflags(write=False)
         problem._memo[key] = eta
     return eta
 
 
-def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, eta: np.ndarray, params: ColonyPlanner,
-         rng: np.random.Generator, max_steps: int) -> Walks:
-    """One iteration's walks, all ants advancing together; applies the ACS local update to ``tau``.
+def inverse_eta(graph: ColonyGraph, eta: np.ndarray) -> np.ndarray:
+    """``1 / eta`` per (node, slot), (n+1, k), inf where a slot is absent or ``eta`` is 0."""
+    n = graph.nbr.shape[0] - 1
+    if eta.ndim == 1:
+        per_slot = np.append(eta, 0.0)[graph.nbr]
+    else:
+        per_slot = np.zeros(graph.nbr.shape)
+        per_slot[:n] = eta
+    per_slot[graph.nbr == n] = 0.0
+    return np.divide(1.0, per_slot, out=np.full(per_slot.shape, np.inf), where=per_slot > 0)
 
-    ``tau`` is (n+1,) with the sink last; ``eta`` is (n,) or (n, k) (see ``ColonyPlanner.heuristic``).
+
+def _turn_units(graph: ColonyGraph, params: ColonyPlanner, resolution: float) -> np.ndarray:
+    """The turn table in units of ``1/eta`` (lattice steps of equivalent flight), times ``turn_gain``."""
+    return graph.turn * (params.turn_gain / (graph.per_metre * resolution))
+
+
+def step_weights(graph: ColonyGraph, inv_eta: np.ndarray, params: ColonyPlanner, resolution: float) -> np.ndarray | None:
+    """``(1/eta + turn)^beta`` per (node, previous heading, slot), flat; None when the table would be too big.
+
+    The turn term is the move's turn objective converted to metres of flight at the world's objective
+    per metre and then to units of ``1/eta = d / r``, times ``turn_gain``.
+    """
+    n1, k = graph.nbr.shape
+    H = graph.turn.shape[0]
+    if n1 * H * k > _TABLE_MAX:
+        return None
+    turn_w = _turn_units(graph, params, resolution)
+    by_prev = turn_w[:, graph.heading].transpose(1, 0, 2)  # (n+1, H, k)
+    return ((inv_eta[:, None, :] + by_prev) ** params.beta).ravel()
+
+
+def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndarray, params: ColonyPlanner,
+         rng: np.random.Generator, max_steps: int, bound: float = math.inf,
+         weights: np.ndarray | None = None) -> Walks:
+    """One iteration's walks, all ants advancing together, then the ACS local update of ``tau``.
+
+    ``tau`` is (n+1,) with the sink last; ``inv_eta`` from :func:`inverse_eta`; ``weights`` from
+    :func:`step_weights` (the same numbers, tabulated; None computes them per step). The draw is an
+    exponential race, ``argmin E_s / w_s`` with ``E_s ~ Exp(1)``, which picks slot ``s`` with
+    probability ``w_s / sum(w)`` in two array operations. Every second step, a walk is abandoned when
+    its objective so far plus the cost-to-go lower bound exceeds ``bound`` (it cannot become the best).
     """
     lat = problem.lattice
     n, k = lat.mask.shape
     A = params.n_ants
-    sink, goal = n, lat.goal
-    alpha, beta, xi, tau0 = params.alpha, params.beta, params.xi, params.tau0
-    eta_slot = np.zeros((n + 1, k))
-    eta_slot[:n] = np.append(eta, 0.0)[graph.nbr[:n]] if eta.ndim == 1 else np.where(lat.mask, eta, 0.0)
-    inv_eta = np.divide(1.0, eta_slot, out=np.full_like(eta_slot, np.inf), where=eta_slot > 0)
-    # Turn objective -> metres of flight -> units of 1/eta (eta = r / d).
-    turn_scale = params.turn_gain / (graph.per_metre * lat.resolution)
-    turn_aware = turn_scale > 0
-    static = None if turn_aware else eta_slot ** beta
+    goal = lat.goal
+    H = graph.turn.shape[0]
+    inf = math.inf
+    beta = params.beta
+    tau_w = tau if params.alpha == 1.0 else tau**params.alpha
+    if weights is not None:
+        # Tables per (node, previous heading, slot): a step is one lookup for its weights, one for the
+        # next node, one for the next table row and one for its score increment.
+        nbr3, next_row, gain = graph.lookup()
+        inv_w = weights / tau_w.take(nbr3) if params.alpha != 0.0 else weights
+    else:
+        turn_w = _turn_units(graph, params, lat.resolution).ravel()
+        nbr_f, head_f, edge_f, turn_f = graph.nbr.ravel(), graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
+    togo = np.append(graph.togo, np.inf)
+    prune = math.isfinite(bound)
+    slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else math.inf
+    terminal = graph.terminal
+    track_course = bool(np.any(terminal != 0.0))
 
     ar = np.arange(A)
-    free = np.ones((A, n + 1), bool)
-    free[:, lat.start] = False
+    slots = np.arange(k)
+    row0_flat = ar * (n + 1)
+    row0 = row0_flat[:, None]
+    blocked = np.zeros(A * (n + 1))  # +inf once an ant has visited a node (tabu)
+    blocked[row0_flat + lat.start] = np.inf
     cur = np.full(A, lat.start)
+    row = cur * (H * k)  # table row of (node, previous heading 0)
     live = np.ones(A, bool)
     arrived = np.zeros(A, bool)
     score = np.full(A, problem.objective_offset)
+    final = np.full(A, np.inf)
     prev_h = np.zeros(A, np.int64)  # heading class of the previous edge (0: none)
     last_h = np.zeros(A, np.int64)  # last edge with horizontal extent, for the final course
     paths = np.full((A, max_steps + 1), -1, np.int64)
     paths[:, 0] = lat.start
     length = np.ones(A, np.int64)
-    uniforms = rng.random((max_steps, A))
-    for step in range(max_steps):
-        nb = graph.nbr[cur]
-        hd = graph.heading[cur]
-        if turn_aware:
-            w = 1.0 / (inv_eta[cur] + turn_scale * graph.turn[prev_h[:, None], hd])
-            w **= beta
-        else:
-            w = static[cur]
-        w = w * (tau[nb] if alpha == 1.0 else tau[nb] ** alpha)
-        w *= free[ar[:, None], nb]
-        cum = np.cumsum(w, axis=1)
-        total = cum[:, -1]
-        slot = np.minimum((cum <= (uniforms[step] * total)[:, None]).sum(axis=1), k - 1)
-        live &= total > 0  # dead end: no unvisited usable neighbour
-        nxt = np.where(live, nb[ar, slot], sink)
-        h_new = hd[ar, slot]
-        score += np.where(live, graph.edge[cur, slot] + graph.turn[prev_h, h_new], 0.0)
-        last_h = np.where(live & (h_new > 0), h_new, last_h)
-        prev_h = h_new
-        free[ar, nxt] = False
-        # ACS local update (Eq. 16): the nodes just entered fade towards tau0.
-        tau[nxt] = (1.0 - xi) * tau[nxt] + xi * tau0
-        tau[sink] = 0.0
-        paths[:, step + 1] = np.where(live, nxt, -1)
-        length += live
-        done = live & (nxt == goal)
-        if done.any():
-            score[done] += graph.terminal[last_h[done]]
-            arrived |= done
-            live &= ~done
-        if not live.any():
-            break
-        cur = nxt
-    score[~arrived] = np.inf
-    return Walks(paths, length, score, arrived)
+    race = np.maximum(rng.standard_exponential((max_steps, A, k)), 1e-300)  # > 0: no 0 * inf
+    # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
+    # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for step in range(max_steps):
+            nb = graph.nbr.take(cur, 0)
+            if weights is not None:
+                cost = inv_w.take(row[:, None] + slots)
+            else:
+                cost = inv_eta.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
+                cost **= beta
+                cost /= tau_w.take(nb)
+            cost *= race[step]
+            cost += blocked.take(row0 + nb)
+            slot = cost.argmin(1)
+            live &= cost.min(1) < inf  # a dead end: no unvisited usable neighbour
+            if weights is not None:
+                pick = row + slot
+                nxt = nbr3.take(pick)
+                score += gain.take(pick)
+                row = next_row.take(pick)
+                if track_course:
+                    h_new = row // k % H
+            else:
+                flat = cur * k + slot
+                nxt = nbr_f.take(flat)
+                h_new = head_f.take(flat)
+                score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
+                prev_h = h_new
+            if track_course:
+                last_h = np.where(h_new > 0, h_new, last_h)
+            blocked[row0_flat + nxt] = inf
+            paths[:, step + 1] = nxt
+            length += live
+            if prune and step & 1:
+                live &= score + togo.take(nxt) <= slack
+            done = live & (nxt == goal)
+            if done.any():
+                final[done] = score[done] + terminal.take(last_h[done])
+                arrived |= done
+                live &= ~done
+                if not live.any():
+                    break
+            elif not live.any():
+                break
+            cur = nxt
+    # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
+    walked = paths[:, 1:][np.arange(max_steps)[None, :] < (length - 1)[:, None]]
+    visits = np.bincount(walked, minlength=n + 1)
+    tau[:] = params.tau0 + (tau - params.tau0) * (1.0 - params.xi) ** visits
+    return Walks(paths, length, final, arrived)

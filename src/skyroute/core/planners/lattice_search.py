@@ -24,6 +24,8 @@ class LatticeSearch(Planner):
     plan's ``extra['saturated']`` lists any term whose normalisation clipped, where the optimum is exact
     only for the unclipped sum). Where the direction-augmented graph would exceed ``max_transitions``,
     it runs node Dijkstra on the per-edge terms only and says so in ``extra['exact'] = False``.
+    A path ends at its first arrival at the goal; a final vertical run onto the goal is scored, like
+    the CostModel does, by the course of the last segment with horizontal extent.
     """
 
     name = "lattice"
@@ -72,7 +74,9 @@ def _edge_state_search(problem: Problem):
     dst = lat.neighbors[src, slot]
     eid = src * k + slot
     # Transitions e=(u->v) -> e'=(v->w) for every usable slot of v.
-    nxt_slot = np.nonzero(lat.mask[dst])  # rows index into edges, cols = slot'
+    # A path ends at its first arrival at the goal (as an ant's walk does): no transition leaves an
+    # edge into the goal.
+    nxt_slot = np.nonzero(lat.mask[dst] & (dst != lat.goal)[:, None])  # rows index into edges, cols = slot'
     e_from = eid[nxt_slot[0]]
     v = dst[nxt_slot[0]]
     e_to = v * k + nxt_slot[1]
@@ -87,15 +91,28 @@ def _edge_state_search(problem: Problem):
     rows = [e_from, np.full(s_slots.size, S)]
     cols = [e_to, lat.start * k + s_slots]
     vals = [weight, e_obj[lat.start, s_slots]]
-    into_goal = dst == lat.goal
-    if into_goal.any():
-        d_last = P[lat.goal] - P[src[into_goal]]
-        course = np.degrees(np.arctan2(d_last[:, 0], d_last[:, 1])) % 360.0
-        horiz = np.linalg.norm(d_last[:, :2], axis=1) > 1e-12
-        course = np.where(horiz, course, np.nan)
-        rows.append(eid[into_goal])
-        cols.append(np.full(into_goal.sum(), T))
-        vals.append(problem.terminal_objective(course))
+    # Terminal transitions. The attack term scores the course of the path's last segment *with
+    # horizontal extent* (CostModel.final_course), which a vertical edge into the goal does not have.
+    # So when an attack course is required, a path that finishes with a vertical run up or down the
+    # goal's column enters T from its last non-vertical edge, with the run's (unique) cost added.
+    attack = problem.scenario.goal.attack_course_deg is not None
+    run_cost, run_next = _goal_column(problem) if attack else ({lat.goal: 0.0}, {})
+    d_last = P[dst] - P[src]
+    horiz = np.linalg.norm(d_last[:, :2], axis=1) > 1e-12
+    if len(run_cost) > 1:  # a vertical edge never ends a path: the run's shortcut does
+        ends = np.isin(dst, np.fromiter(run_cost, dtype=np.int64)) & horiz
+    else:
+        ends = dst == lat.goal
+    if ends.any():
+        course = np.degrees(np.arctan2(d_last[ends, 0], d_last[ends, 1])) % 360.0
+        course = np.where(horiz[ends], course, np.nan)
+        rows.append(eid[ends])
+        cols.append(np.full(int(ends.sum()), T))
+        vals.append(problem.terminal_objective(course) + np.array([run_cost[int(v)] for v in dst[ends]]))
+    if lat.start in run_cost and lat.start != lat.goal and len(run_cost) > 1:  # straight up or down: no course
+        rows.append(np.array([S]))
+        cols.append(np.array([T]))
+        vals.append(np.array([run_cost[lat.start]]))
     rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
     if lat.start == lat.goal:
         return np.array([lat.start, lat.goal]), 0.0
@@ -109,8 +126,34 @@ def _edge_state_search(problem: Problem):
         chain.append(cur)
         cur = pred[cur]
     chain = chain[::-1]
-    nodes = [int(chain[0] // k)] + [int(lat.neighbors[c // k, c % k]) for c in chain]
+    nodes = [int(chain[0] // k)] + [int(lat.neighbors[c // k, c % k]) for c in chain] if chain else [lat.start]
+    while nodes[-1] != lat.goal:  # the vertical run up or down the goal's column
+        nodes.append(run_next[nodes[-1]])
     return np.asarray(nodes), float(dist[T] - _TINY * (len(chain) + 1) + problem.objective_offset)
+
+
+def _goal_column(problem: Problem) -> tuple[dict[int, float], dict[int, int]]:
+    """Nodes joined to the goal by a run of vertical edges: objective of the run to the goal, next node."""
+    lat = problem.lattice
+    P, e_obj = lat.points, problem.edge_objective
+    cost, nxt = {lat.goal: 0.0}, {}
+    for sign in (1.0, -1.0):  # the run from above, then from below
+        cur = lat.goal
+        for _ in range(lat.n_nodes):
+            slots = np.flatnonzero(lat.mask[cur])
+            nb = lat.neighbors[cur, slots]
+            d = P[nb] - P[cur]
+            up = slots[(np.abs(d[:, 0]) <= 1e-12) & (np.abs(d[:, 1]) <= 1e-12) & (sign * d[:, 2] > 0)] if P.shape[1] == 3 else []
+            if len(up) == 0:
+                break
+            prev = int(lat.neighbors[cur, up[0]])
+            back = np.flatnonzero(lat.mask[prev] & (lat.neighbors[prev] == cur))
+            if back.size == 0 or prev in cost:
+                break
+            cost[prev] = cost[cur] + float(e_obj[prev, back[0]])  # vertical-to-vertical turns cost 0
+            nxt[prev] = cur
+            cur = prev
+    return cost, nxt
 
 
 def _node_search(problem: Problem):
