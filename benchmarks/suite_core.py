@@ -37,12 +37,12 @@ def run(quick: bool = False) -> dict:
     build_3d = None
     for world, res in cases:
         s = skyroute.load_scenario(EXAMPLES / f"{world}.toml")
-        t_build, lat = _median_time(lambda: Lattice.build(s, res), repeats)
+        t_build, lat = _median_time(lambda s=s, res=res: Lattice.build(s, res), repeats)
         if world == "paper_3d":
             build_3d = t_build
         problem = Problem(s, lat, skyroute.core.collision.CollisionWorld(s), CostModel(s, weights=skyroute.Weights(length=1)))
-        t_edges, _ = _median_time(lambda: problem.edge_objective, 1)
-        t_search, plan = _median_time(lambda: LatticeSearch().plan(problem), repeats)
+        t_edges, _ = _median_time(lambda problem=problem: problem.edge_objective, 1)
+        t_search, plan = _median_time(lambda problem=problem: LatticeSearch().plan(problem), repeats)
         rows.append({"world": world, "resolution": res, "grid points": lat.n_grid, "edges": lat.n_edges,
                      "optimum length": round(plan.length, 4), "reference": REFERENCE.get((world, res)),
                      "build s": t_build, "edge costs s": t_edges, "exact search s": t_search,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .core.terms import TERMS as TERMS
+from .core.terms import Weights as Weights
 from .errors import (
     BackendUnavailableError as BackendUnavailableError,
 )
@@ -20,10 +22,9 @@ from .errors import (
 from .errors import (
     SolverError as SolverError,
 )
-from .core.terms import TERMS as TERMS
-from .core.terms import Weights as Weights
 
 __version__ = "0.1.0"
+from . import refine as refine  # callable module: skyroute.refine(plan, ...)
 from .core.api import plan as plan
 from .core.api import planners as planners
 from .core.cost import CostBreakdown as CostBreakdown
@@ -36,5 +37,3 @@ from .core.problem import Problem as Problem
 from .core.scenario import Scenario as Scenario
 from .io import load_scenario as load_scenario
 from .io import save_scenario as save_scenario
-
-from . import refine as refine  # callable module: skyroute.refine(plan, ...)

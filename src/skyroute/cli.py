@@ -11,7 +11,6 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -46,7 +45,7 @@ def _json_default(x):
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def _weights_from(path: Optional[Path]):
+def _weights_from(path: Path | None):
     if path is None:
         return None
     from .weights.judgments import weights_from_file
@@ -84,10 +83,10 @@ def validate(file: Path = typer.Argument(..., help="scenario file (.toml, .json,
 def plan(
     file: Path = typer.Argument(..., help="scenario file"),
     planner: str = typer.Option("lattice", help="lattice | aco | aca"),
-    resolution: Optional[float] = typer.Option(None, help="lattice spacing (m); default from the world"),
-    seed: Optional[int] = typer.Option(0, help="seed of stochastic planners"),
-    iterations: Optional[int] = typer.Option(None, help="iteration budget of the colonies"),
-    weights: Optional[Path] = typer.Option(None, help="AHP judgments file giving the seven weights"),
+    resolution: float | None = typer.Option(None, help="lattice spacing (m); default from the world"),
+    seed: int | None = typer.Option(0, help="seed of stochastic planners"),
+    iterations: int | None = typer.Option(None, help="iteration budget of the colonies"),
+    weights: Path | None = typer.Option(None, help="AHP judgments file giving the seven weights"),
     refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
@@ -179,11 +178,11 @@ def weights_cmd(
 def simulate(
     file: Path = typer.Argument(..., help="scenario file"),
     planner: str = typer.Option("apf-bug2", help="apf | bug2 | apf-bug2"),
-    fault: Optional[list[str]] = typer.Option(None, help="sensor fault interval START:END (s); repeatable"),
+    fault: list[str] | None = typer.Option(None, help="sensor fault interval START:END (s); repeatable"),
     detection: float = typer.Option(6.0, help="normal sensor detection range (m)"),
     fault_range: float = typer.Option(2.0, help="detection range during a fault (m)"),
     no_expanded: bool = typer.Option(False, "--no-expanded", help="disable Paper B's expanded-influence rule during faults"),
-    seed: Optional[int] = typer.Option(0, help="seed of any random disturbance"),
+    seed: int | None = typer.Option(0, help="seed of any random disturbance"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
 ) -> None:
@@ -226,9 +225,9 @@ def simulate(
 @app.command()
 def study(
     file: Path = typer.Argument(..., help="study file (TOML)"),
-    local_cluster: Optional[int] = typer.Option(None, help="run on a Dask LocalCluster of N worker processes"),
-    cluster: Optional[str] = typer.Option(None, help="run on a Dask scheduler, e.g. tcp://HOST:8786"),
-    workers: Optional[int] = typer.Option(None, help="local process-pool size (default: all cores)"),
+    local_cluster: int | None = typer.Option(None, help="run on a Dask LocalCluster of N worker processes"),
+    cluster: str | None = typer.Option(None, help="run on a Dask scheduler, e.g. tcp://HOST:8786"),
+    workers: int | None = typer.Option(None, help="local process-pool size (default: all cores)"),
     serial: bool = typer.Option(False, "--serial", help="run in this process (debugging)"),
     out: Path = typer.Option(Path("out"), help="output folder (results.csv is appended to and resumed)"),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="write tornado and scatter figures"),
@@ -282,11 +281,11 @@ def _plain(x):
 def export(
     result: Path = typer.Argument(..., help="trajectory.json or plan.json"),
     fmt: str = typer.Option("qgc", "--format", help="qgc | csv | geojson"),
-    origin: Optional[str] = typer.Option(None, help="geodetic origin LAT,LON,ALT (deg, deg, m AMSL); default: the scenario's"),
-    scenario: Optional[Path] = typer.Option(None, help="scenario file (default: the one recorded in the result)"),
+    origin: str | None = typer.Option(None, help="geodetic origin LAT,LON,ALT (deg, deg, m AMSL); default: the scenario's"),
+    scenario: Path | None = typer.Option(None, help="scenario file (default: the one recorded in the result)"),
     altitude_frame: str = typer.Option("relative", help="relative (to home = origin) | amsl"),
     altitude: float = typer.Option(100.0, help="flight altitude (m) for 2D paths"),
-    out: Optional[Path] = typer.Option(None, help="output file (default: beside the input)"),
+    out: Path | None = typer.Option(None, help="output file (default: beside the input)"),
 ) -> None:
     """Export a plan or trajectory for a flight stack: QGroundControl .plan, CSV or GeoJSON."""
     from .export import Origin, export_file

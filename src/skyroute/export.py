@@ -86,7 +86,7 @@ def to_qgc_plan(waypoints, origin: Origin, *, scenario=None, speed_mps: float = 
     geo = enu_to_geodetic(enu, origin)
     frame = FRAMES[altitude_frame]
     items = []
-    for k, (g, p) in enumerate(zip(geo, enu, strict=True)):
+    for k, g in enumerate(geo):
         # Relative altitude is the geodetic height above home, so Earth curvature is accounted for.
         alt = float(g[2] - origin.alt) if altitude_frame == "relative" else float(g[2])
         items.append({

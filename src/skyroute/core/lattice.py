@@ -97,7 +97,7 @@ class Lattice:
         if not math.isfinite(res) or res <= 0:
             raise ScenarioError(f"must be a positive number of metres, got {resolution!r}", field="resolution")
         lo, hi = scenario.bounds.lo, scenario.bounds.hi
-        shape = tuple(int(math.floor((h - l) / res + 1e-9)) + 1 for l, h in zip(lo, hi, strict=True))
+        shape = tuple(int(math.floor((top - bottom) / res + 1e-9)) + 1 for bottom, top in zip(lo, hi, strict=True))
         n_grid = int(np.prod(shape))
         if n_grid > 5_000_000:
             raise ScenarioError(f"{res} m gives {n_grid:,} lattice points; use a coarser resolution", field="resolution")
@@ -117,7 +117,6 @@ class Lattice:
         free_ids = np.flatnonzero(free)
         node_of[free_ids] = np.arange(free_ids.size)
         offs = offsets(dim)
-        k = len(offs)
         strides = np.array([int(np.prod(shape[d + 1 :])) for d in range(dim)], dtype=np.int64)
         pts = grid[free_ids]
         cl = clearance[free_ids]

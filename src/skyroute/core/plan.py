@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from .cost import CostBreakdown
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """Outcome of a planner. Only SUCCESS and APPROXIMATE carry a usable path (``bool(status)``)."""
 
     SUCCESS = "SUCCESS"
