@@ -128,8 +128,8 @@ class Plan:
         return self
 
     def to_dict(self) -> dict:
-        """The ``plan.json`` schema of DESIGN.md."""
-        return {
+        """The ``plan.json`` schema of DESIGN.md (non-finite numbers, e.g. an iteration where no ant arrived, as null)."""
+        return _jsonable({
             "scenario": self.scenario_name,
             "planner": self.planner,
             "seed": self.seed,
@@ -143,8 +143,8 @@ class Plan:
             "iterations": self.iterations,
             "iterations_to_converge": self.iterations_to_converge,
             "wall_time_s": self.wall_time_s,
-            "extra": _jsonable(self.extra),
-        }
+            "extra": self.extra,
+        })
 
 
 def count_inflections(waypoints: np.ndarray, threshold_deg: float = 1.0) -> int:

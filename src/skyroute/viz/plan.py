@@ -41,7 +41,8 @@ def plot_plan(plan, path, *, others=()) -> None:
                 line, = ax.plot(it, p.history_best, label=f"{p.planner} best")
                 ax.plot(it, p.history_mean, ls="--", color=line.get_color(), alpha=0.6, label=f"{p.planner} mean")
         ax.set_xlabel("iteration")
-        ax.set_ylabel("objective")
+        ax.set_yscale("log")  # penalties of early, violating ants sit orders of magnitude above the final cost
+        ax.set_ylabel("objective (total + penalty)")
         ax.set_title("convergence")
         ax.legend(fontsize=7)
     save(fig, path)

@@ -203,8 +203,8 @@ class Walks:
 class ColonyPlanner(Planner):
     """Ant colony on the lattice; subclasses choose the heuristic (and may change the pheromone policy).
 
-    ``plan`` runs ``termination`` (default ``Termination(max_iterations=self.max_iterations)``)
-    iterations of ``n_ants`` walks, scores them exactly, updates the pheromone, and returns the best
+    ``plan`` runs ``termination`` (default, and when it sets no limit at all,
+    ``Termination(max_iterations=self.max_iterations)``) iterations of ``n_ants`` walks, scores them exactly, updates the pheromone, and returns the best
     walk as a Plan: ``history_best`` is the best-so-far objective after each iteration (inf before the
     first arrival), ``history_mean`` the mean objective of the ants that arrived (NaN if none), both
     the additive objective the search minimises (``CostModel.evaluate(path).objective`` unless a term
@@ -255,7 +255,10 @@ class ColonyPlanner(Planner):
 
     def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None) -> Plan:
         t0 = time.perf_counter()
-        term = (termination or Termination(max_iterations=self.max_iterations)).restart()
+        term = termination if termination is not None else Termination(max_iterations=self.max_iterations)
+        if term.max_iterations is None and term.stall_iterations is None and term.time_limit_s is None:
+            term = Termination(max_iterations=self.max_iterations)  # never an unbounded loop
+        term = term.restart()
         if seed is None:
             seed = int(np.random.SeedSequence().entropy)  # recorded, so the plan can be reproduced
         rng = np.random.default_rng(seed)
@@ -284,7 +287,11 @@ class ColonyPlanner(Planner):
             new_eta = self.heuristic(problem, iteration, K)
             if new_eta is not eta:  # a static heuristic is inverted and tabulated once
                 eta, inv_eta = new_eta, inverse_eta(graph, new_eta)
-                weights = step_weights(graph, inv_eta, self, lat.resolution)
+                # A heuristic that changes every iteration (ACA's) pays for its table each time: worth
+                # it only when the table is small next to the work of the steps it saves.
+                rows = graph.nbr.shape[0] * graph.turn.shape[0]
+                tabulate = iteration == 0 or rows <= 2 * max_steps * self.n_ants
+                weights = step_weights(graph, inv_eta, self, lat.resolution) if tabulate else None
             walks = walk(graph, problem, tau, inv_eta, self, rng, max_steps, best_j, weights)
             iteration += 1
             arrived = np.flatnonzero(walks.arrived)
@@ -387,9 +394,21 @@ def step_weights(graph: ColonyGraph, inv_eta: np.ndarray, params: ColonyPlanner,
     H = graph.turn.shape[0]
     if n1 * H * k > _TABLE_MAX:
         return None
-    turn_w = _turn_units(graph, params, resolution)
-    by_prev = turn_w[:, graph.heading].transpose(1, 0, 2)  # (n+1, H, k)
-    return ((inv_eta[:, None, :] + by_prev) ** params.beta).ravel()
+    key = ("turn_by_prev", params.turn_gain, resolution)
+    if key not in graph._cache:  # (n+1, H, k): constant per problem, while eta may change every iteration
+        graph._cache[key] = _turn_units(graph, params, resolution)[:, graph.heading].transpose(1, 0, 2).copy()
+    x = inv_eta[:, None, :] + graph._cache[key]
+    return _power(x, params.beta).ravel()
+
+
+def _power(x: np.ndarray, beta: float) -> np.ndarray:
+    """``x ** beta`` in place, by repeated multiplication for small integer ``beta`` (several times faster)."""
+    if beta == int(beta) and 1 <= beta <= 8:
+        base = x.copy() if beta > 1 else x
+        for _ in range(int(beta) - 1):
+            x *= base
+        return x
+    return np.power(x, beta, out=x)
 
 
 def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndarray, params: ColonyPlanner,
@@ -452,7 +471,7 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndar
                 cost = inv_w.take(row[:, None] + slots)
             else:
                 cost = inv_eta.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
-                cost **= beta
+                cost = _power(cost, beta)
                 cost /= tau_w.take(nb)
             cost *= race[step]
             cost += blocked.take(row0 + nb)

@@ -1,0 +1,264 @@
+"""ACO and ACA on the colony engine (issue 4), and the contract every registered planner keeps."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import skyroute
+import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
+import skyroute.core.planners.aco  # noqa: F401  (registers "aco")
+from skyroute.core.plan import Status, Termination
+from skyroute.core.planners import REGISTRY, LatticeSearch, make_planner
+from skyroute.core.planners._colony import ColonyGraph, base_eta, inverse_eta, step_weights, walk
+from skyroute.core.planners.aca import AntColonyPotentialField
+from skyroute.core.planners.aco import AntColony
+from skyroute.core.problem import Problem
+from skyroute.io import scenario_from_dict
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+BUDGET = Termination(max_iterations=12)  # small: the contract does not need converged colonies
+ACA_TOLERANCE = 0.02  # ACA's median objective on paper_2d at 1 m, relative to the exact lattice optimum
+PLANNERS = sorted(REGISTRY)
+COLONIES = [name for name in PLANNERS if REGISTRY[name].stochastic]
+
+
+@pytest.fixture(scope="module")
+def paper_2d() -> Problem:
+    return Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0)
+
+
+@pytest.fixture(scope="module")
+def optimum(paper_2d) -> float:
+    return LatticeSearch().plan(paper_2d).cost.objective
+
+
+def _box_ring_world() -> dict:
+    """A 20 x 20 m world whose goal sits inside a closed ring of four boxes."""
+    walls = [([11, 11], [19, 12]), ([11, 18], [19, 19]), ([11, 11], [12, 19]), ([18, 11], [19, 19])]
+    return {"name": "enclosed-goal", "bounds": {"min": [0, 0], "max": [20, 20]},
+            "start": {"position": [2, 2]}, "goal": {"position": [15, 15]},
+            "obstacles": [{"type": "box", "min": lo, "max": hi} for lo, hi in walls]}
+
+
+def _small_3d() -> Problem:
+    data = {"name": "small-3d", "bounds": {"min": [0, 0, 0], "max": [1000, 1000, 600]},
+            "start": {"position": [100, 100, 200]}, "goal": {"position": [900, 850, 200]},
+            "vehicle": {"max_turn_deg": 30, "altitude": {"min": 50, "max": 550, "cruise": 200}},
+            "obstacles": [{"type": "cone", "base": [500, 480, 0], "radius": 250, "height": 500},
+                          {"type": "sphere", "center": [300, 700, 250], "radius": 150}]}
+    return Problem.build(scenario_from_dict(data), resolution=100.0)
+
+
+def _plan(name: str, problem: Problem, seed: int = 0, termination: Termination | None = BUDGET):
+    return make_planner(name).plan(problem, termination=termination, seed=seed)
+
+
+# ---- the contract, for every registered planner --------------------------------------------------
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_success_path_is_in_bounds_and_collision_free(name, paper_2d):
+    plan = _plan(name, paper_2d)
+    assert plan.status is Status.SUCCESS and plan
+    path = plan.waypoints
+    s = paper_2d.scenario
+    assert np.allclose(path[0], s.start_point) and np.allclose(path[-1], s.goal_point)
+    assert np.all(path >= s.bounds.lo - 1e-9) and np.all(path <= s.bounds.hi + 1e-9)
+    assert paper_2d.world.path_clear(path)  # FCL capsules
+    t = np.linspace(0.0, 1.0, 41)[:, None, None]
+    dense = (path[:-1] + t * (path[1:] - path[:-1])).reshape(-1, path.shape[1])
+    assert s.clearance(dense).min() >= -1e-9  # analytic signed distances
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_same_seed_gives_the_same_plan(name, paper_2d):
+    a, b = _plan(name, paper_2d, seed=7), _plan(name, paper_2d, seed=7)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    np.testing.assert_array_equal(a.history_best, b.history_best)
+    assert a.cost.objective == b.cost.objective
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_unreachable_goal_returns_no_path_quickly(name):
+    problem = Problem.build(scenario_from_dict(_box_ring_world()), resolution=1.0)
+    t0 = time.perf_counter()
+    plan = _plan(name, problem, termination=Termination(max_iterations=50))
+    assert plan.status is Status.NO_PATH and not plan
+    assert len(plan.waypoints) == 0 and plan.cost is None
+    assert time.perf_counter() - t0 < 5.0
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+@pytest.mark.parametrize("budget", [Termination(max_iterations=0), Termination(time_limit_s=0.0)])
+def test_zero_budget_returns_timeout(name, budget, paper_2d):
+    plan = _plan(name, paper_2d, termination=budget)
+    assert plan.status is Status.TIMEOUT and not plan
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_inputs_are_not_mutated(name, paper_2d):
+    lat = paper_2d.lattice
+    before = [a.copy() for a in (lat.points, lat.neighbors, lat.mask, lat.edge_length, paper_2d.edge_objective)]
+    weights = paper_2d.cost.weights
+    planner = make_planner(name)
+    params = planner.get_params()
+    _plan(name, paper_2d, seed=3)
+    after = (lat.points, lat.neighbors, lat.mask, lat.edge_length, paper_2d.edge_objective)
+    for x, y in zip(before, after, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert paper_2d.cost.weights == weights and planner.get_params() == params
+
+
+# ---- colonies: bounds, accuracy, exact scoring -------------------------------------------------
+
+@pytest.mark.parametrize("name", COLONIES)
+def test_colony_never_beats_the_exact_optimum(name, paper_2d, optimum):
+    for seed in range(3):
+        assert _plan(name, paper_2d, seed=seed).cost.objective >= optimum - 1e-9
+
+
+def test_aca_is_within_tolerance_of_the_optimum_on_paper_2d(paper_2d, optimum):
+    costs = [AntColonyPotentialField().plan(paper_2d, seed=s).cost.objective for s in range(3)]
+    assert np.median(costs) <= (1.0 + ACA_TOLERANCE) * optimum
+
+
+@pytest.mark.parametrize("name", COLONIES)
+def test_history_and_convergence_are_recorded(name, paper_2d):
+    plan = _plan(name, paper_2d, seed=1)
+    h = plan.history_best
+    assert len(h) == plan.iterations == BUDGET.max_iterations == len(plan.history_mean)
+    assert np.all(np.diff(h[np.isfinite(h)]) <= 1e-12)
+    assert 1 <= plan.iterations_to_converge <= plan.iterations
+    assert plan.extra["search_objective"] == pytest.approx(h[-1], abs=1e-12)
+    assert plan.seed == 1 and plan.planner == name and plan.wall_time_s > 0
+
+
+@pytest.mark.parametrize("name", COLONIES)
+def test_a_termination_without_limits_falls_back_to_max_iterations(name, paper_2d):
+    plan = make_planner(name, max_iterations=3).plan(paper_2d, termination=Termination(max_iterations=None), seed=0)
+    assert plan.status is Status.SUCCESS and plan.iterations == 3
+
+
+def test_plan_without_seed_records_a_seed_that_reproduces_it(paper_2d):
+    first = AntColony().plan(paper_2d, termination=BUDGET)
+    again = AntColony().plan(paper_2d, termination=BUDGET, seed=first.seed)
+    np.testing.assert_array_equal(first.waypoints, again.waypoints)
+
+
+def _attack_2d() -> Problem:
+    data = skyroute.io.scenario_to_dict(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"))
+    data["goal"]["attack_course_deg"] = 135.0
+    data["goal"]["attack_tolerance_deg"] = 5.0
+    return Problem.build(scenario_from_dict(data), resolution=1.0)
+
+
+@pytest.mark.parametrize("make", [lambda: Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0),
+                                  _attack_2d, _small_3d], ids=["paper_2d", "attack_course", "small_3d"])
+@pytest.mark.parametrize("distance", ["geodesic", "euclidean"])
+@pytest.mark.parametrize("tabulated", [True, False], ids=["tables", "per-step"])
+def test_incremental_ant_score_equals_cost_evaluate(make, distance, tabulated):
+    problem = make()
+    planner = AntColony(distance=distance, turn_gain=0.0)  # heading-blind ants turn a lot: a harder check
+    graph = ColonyGraph.of(problem)
+    tau = np.ones(problem.lattice.n_nodes + 1)
+    steps = int(4 * graph.hops[problem.lattice.start])
+    inv = inverse_eta(graph, base_eta(problem, distance))
+    weights = step_weights(graph, inv, planner, problem.lattice.resolution) if tabulated else None
+    walks = walk(graph, problem, tau, inv, planner, np.random.default_rng(0), steps, weights=weights)
+    arrived = np.flatnonzero(walks.arrived)
+    assert arrived.size >= 5
+    for ant in arrived:
+        path = problem.lattice.points[walks.nodes(ant)]
+        cost = problem.cost.evaluate(path)
+        expected = cost.objective if not cost.saturated else _unclipped_objective(problem, path)
+        assert walks.score[ant] == pytest.approx(expected, rel=1e-9, abs=1e-9)
+
+
+def test_tabulated_and_per_step_walks_agree(paper_2d):
+    """The lookup tables are an optimisation only: the same draws give the same walks and scores."""
+    planner = AntColonyPotentialField()
+    graph = ColonyGraph.of(paper_2d)
+    inv = inverse_eta(graph, planner.heuristic(paper_2d, 0, 50))
+    steps = int(4 * graph.hops[paper_2d.lattice.start])
+    runs = []
+    for weights in (step_weights(graph, inv, planner, paper_2d.lattice.resolution), None):
+        tau = np.linspace(0.5, 2.0, paper_2d.lattice.n_nodes + 1)
+        runs.append((walk(graph, paper_2d, tau, inv, planner, np.random.default_rng(5), steps, weights=weights), tau))
+    (a, tau_a), (b, tau_b) = runs
+    np.testing.assert_array_equal(a.arrived, b.arrived)
+    np.testing.assert_array_equal(a.length, b.length)
+    np.testing.assert_allclose(a.score, b.score, rtol=1e-12)
+    np.testing.assert_array_equal(tau_a, tau_b)
+
+
+def _unclipped_objective(problem: Problem, path: np.ndarray) -> float:
+    """``CostModel``'s objective without the clipping of saturated terms (what the search adds up)."""
+    cm = problem.cost
+    raw, att, viol = cm.raw_batch([path])
+    shifted = raw.copy()
+    shifted[:, 0] -= cm.normalizer.d_sg
+    norm = shifted / cm.normalizer.scales()
+    norm[:, 6] = att
+    return float(norm[0] @ cm.weights.as_array() + cm.penalty_weight * viol[0].sum())
+
+
+def test_colony_solves_a_3d_world():
+    problem = _small_3d()
+    plan = AntColonyPotentialField().plan(problem, termination=BUDGET, seed=0)
+    assert plan.status is Status.SUCCESS and problem.world.path_clear(plan.waypoints)
+    assert plan.cost.objective >= LatticeSearch().plan(problem).cost.objective - 1e-9
+
+
+# ---- ACA's heuristic ---------------------------------------------------------------------------
+
+def test_aca_heuristic_adds_a_non_negative_field_term_that_fades(paper_2d):
+    eta = base_eta(paper_2d, "geodesic")
+    aca = AntColonyPotentialField()
+    early, late = aca.heuristic(paper_2d, 0, 50), aca.heuristic(paper_2d, 49, 50)
+    assert np.all(early >= eta - 1e-15) and np.all(late >= eta - 1e-15)
+    assert np.all(early >= late - 1e-15) and np.any(early > late)
+    # a_eff never drops below 0.2: the field still acts in the last iteration.
+    assert np.any(late > eta)
+    np.testing.assert_array_equal(AntColonyPotentialField(lam=0.0).heuristic(paper_2d, 0, 50), eta)
+
+
+def test_aca_field_is_cached_on_the_problem(paper_2d):
+    aca = AntColonyPotentialField()
+    aca.heuristic(paper_2d, 0, 50)
+    key = ("aca_field", aca.k_a, aca.k_r, aca.d0, aca.d_th, aca.D_factor)
+    assert key in paper_2d._memo
+    along, a = paper_2d._memo[key]
+    assert along.shape == paper_2d.lattice.mask.shape and np.all(along >= 0) and np.all((a >= 0) & (a <= 1))
+
+
+# ---- parameters ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("cls", "kwargs", "message"), [
+    (AntColony, {"n_ants": 0}, "The 'n_ants' parameter of AntColony must be an int in the range [1, 10000]. Got 0 instead."),
+    (AntColony, {"rho": 0.0}, "The 'rho' parameter of AntColony must be a float in the range (0, 1]. Got 0.0 instead."),
+    (AntColony, {"beta": float("nan")}, "The 'beta' parameter of AntColony must be a float in the range [0, 20]. Got nan instead."),
+    (AntColony, {"distance": "manhattan"}, "The 'distance' parameter of AntColony must be one of ['euclidean', 'geodesic']. Got 'manhattan' instead."),
+    (AntColony, {"tau_min": 2.0}, "must satisfy tau_min <= tau0 <= tau_max"),
+    (AntColonyPotentialField, {"lam": -1.0}, "The 'lam' parameter of AntColonyPotentialField must be a float in the range [0, 100]. Got -1.0 instead."),
+    (AntColonyPotentialField, {"D_factor": 0.5}, "The 'D_factor' parameter of AntColonyPotentialField must be a float in the range [1, 100]. Got 0.5 instead."),
+    (AntColonyPotentialField, {"d0": 0}, "The 'd0' parameter of AntColonyPotentialField must be a float in the range (0, inf). Got 0 instead."),
+])
+def test_invalid_parameters_are_named_in_the_message(cls, kwargs, message):
+    with pytest.raises(ValueError) as info:
+        cls(**kwargs)
+    assert message in str(info.value)
+
+
+def test_unknown_parameter_is_a_type_error():
+    with pytest.raises(TypeError, match="unknown parameter"):
+        AntColony(ants=30)
+
+
+def test_defaults_follow_the_suggested_budget():
+    aco, aca = AntColony(), AntColonyPotentialField()
+    assert aco.n_ants == aca.n_ants == 30 and aco.max_iterations == aca.max_iterations == 50
+    assert set(AntColony.PARAMS) < set(AntColonyPotentialField.PARAMS)
+    assert {"aco", "aca", "lattice"} <= set(REGISTRY)
