@@ -123,6 +123,11 @@ class CostModel:
         Spacing ``h`` of the per-segment samples; default from the smallest world feature.
     penalty_weight : float
         K in ``total + K * sum(violations)``.
+    turn_limit_deg : float, deg
+        Heading change per node above which the turn violation counts; default the vehicle's
+        ``max_turn_deg``. Lattice problems raise it to the lattice's 45 deg heading step when the vehicle's
+        limit is finer (see ``Problem.build``), because no lattice path could meet it; refinement then
+        enforces the vehicle's true limit.
     """
 
     scenario: Scenario
@@ -131,6 +136,7 @@ class CostModel:
     influence: float = None  # type: ignore[assignment]
     sample_spacing: float = None  # type: ignore[assignment]
     penalty_weight: float = PENALTY_WEIGHT
+    turn_limit_deg: float = None  # type: ignore[assignment]
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -148,7 +154,9 @@ class CostModel:
             radii = [t.radius for t in s.threats]
             h = min([self.influence, s.feature_size] + radii) / 4.0
             object.__setattr__(self, "sample_spacing", max(h, 1e-6 * extent))
-        for name in ("influence", "sample_spacing", "penalty_weight"):
+        if self.turn_limit_deg is None:
+            object.__setattr__(self, "turn_limit_deg", float(s.vehicle.max_turn_deg))
+        for name in ("influence", "sample_spacing", "penalty_weight", "turn_limit_deg"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ScenarioError(f"must be a positive finite number, got {v!r}", field=f"CostModel.{name}")
@@ -263,8 +271,8 @@ class CostModel:
         return math.radians(dev), norm, math.radians(max(0.0, dev - tol))
 
     def turn_violation(self, theta: np.ndarray) -> np.ndarray:
-        """Excess heading change (rad) over ``max_turn_deg`` per turn."""
-        return np.maximum(0.0, np.asarray(theta) - math.radians(self.scenario.vehicle.max_turn_deg))
+        """Excess heading change (rad) over ``turn_limit_deg`` per turn."""
+        return np.maximum(0.0, np.asarray(theta) - math.radians(self.turn_limit_deg))
 
     # ---- combination ------------------------------------------------------------------------
 

@@ -34,14 +34,14 @@ def offsets(dim: int) -> np.ndarray:
 
 def default_resolution(scenario: Scenario, target_nodes: int | None = None) -> float:
     """A resolution (m) that resolves the world's gaps while keeping the lattice to a few 10^4 nodes (2D)."""
-    target = target_nodes or (20_000 if scenario.dim == 2 else 30_000)
+    target = target_nodes or (20_000 if scenario.dim == 2 else 15_000)
     extent = scenario.bounds.hi - scenario.bounds.lo
     by_size = float((np.prod(extent) / target) ** (1.0 / scenario.dim))
     res = max(by_size, scenario.straight_distance / 400.0)
     res = min(res, max(scenario.feature_size / 2.0, by_size / 4.0))
-    # Round to a 1-2-5 number so lattices stay on readable coordinates.
+    # Round up to a 1-2-2.5-5 number so lattices stay on readable coordinates.
     mag = 10 ** math.floor(math.log10(res))
-    return float(min((m * mag for m in (1, 2, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
+    return float(min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,6 +15,9 @@ from .scenario import Scenario
 from .terms import Weights
 
 
+LATTICE_HEADING_STEP_DEG = 45.0  # smallest non-zero heading change between lattice edges (8/26-connected)
+
+
 @dataclass(eq=False)
 class Problem:
     """What every discrete planner needs; expensive parts are built once and cached.
@@ -34,9 +37,16 @@ class Problem:
     @classmethod
     def build(cls, scenario: Scenario, *, resolution: float | None = None, weights: Weights | None = None,
               cost: CostModel | None = None, world: CollisionWorld | None = None) -> Problem:
+        """Build the lattice, FCL world and cost model of ``scenario``.
+
+        Lattice headings are 45 deg apart, so a vehicle turn limit below 45 deg cannot be met by any
+        lattice path; the default cost model then counts turn violations from 45 deg (every turn still
+        costs in the turn term) and leaves the true limit to refinement. Pass ``cost`` to override.
+        """
         world = world or CollisionWorld(scenario)
         lattice = Lattice.build(scenario, resolution, world=world)
-        cost = cost or CostModel(scenario, weights=weights)
+        if cost is None:
+            cost = CostModel(scenario, weights=weights, turn_limit_deg=max(scenario.vehicle.max_turn_deg, LATTICE_HEADING_STEP_DEG))
         return cls(scenario, lattice, world, cost)
 
     def with_weights(self, weights: Weights) -> Problem:

@@ -30,7 +30,7 @@ class LatticeSearch(Planner):
 
     name = "lattice"
     PARAMS = {
-        "max_transitions": Param(int, 1, None, 12_000_000, doc="largest edge-to-edge graph searched exactly"),
+        "max_transitions": Param(int, 1, None, 25_000_000, doc="largest edge-to-edge graph searched exactly"),
     }
 
     def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None) -> Plan:
