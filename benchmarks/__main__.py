@@ -19,7 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 RESULTS = ROOT / "results"
-SUITES = ("core", "colony", "refine", "local", "studies", "peers")
+SUITES = ("core", "colony", "refine", "local", "online", "studies", "peers")
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 
 

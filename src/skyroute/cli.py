@@ -194,15 +194,7 @@ def simulate(
     planners = {"apf": PotentialField, "bug2": Bug2, "apf-bug2": PotentialFieldBug2}
     if planner not in planners:
         _fail(f"--planner: unknown local planner {planner!r}; choose one of {', '.join(planners)}")
-    faults = []
-    for item in fault or []:
-        try:
-            a, b = (float(x) for x in item.split(":"))
-        except ValueError:
-            _fail(f"--fault: expected START:END in seconds, got {item!r}")
-        if not (0 <= a < b):
-            _fail(f"--fault: need 0 <= START < END, got {item!r}")
-        faults.append((a, b))
+    faults = [_parse_fault(item) for item in fault or []]
     scenario = load_scenario(file)
     sensor = None
     if faults or no_expanded:
@@ -220,6 +212,55 @@ def simulate(
         plot_repulsion_distance(sim, out / "repulsion.png")
     if not sim:
         raise typer.Exit(EXIT_NO_PATH)
+
+
+@app.command()
+def fly(
+    file: Path = typer.Argument(..., help="scenario file with [[events]] (pop-up / hidden / moving obstacles, threats)"),
+    strategy: str = typer.Option("local", help="local (APF+Bug2 around, rejoin) | window (re-plan + refine a window) | none"),
+    planner: str = typer.Option("aca", help="global planner"),
+    fault: list[str] | None = typer.Option(None, help="sensor fault interval START:END (s); repeatable"),
+    seed: int = typer.Option(0, help="seed"),
+    out: Path = typer.Option(Path("out"), help="output folder"),
+    plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
+    animate: bool = typer.Option(False, "--animate", help="write flight.gif"),
+) -> None:
+    """Mission rehearsal: fly the refined global path, sense pop-up hazards, replan, rejoin; writes flight.json."""
+    from .core.local import Sensor
+    from .io import load_scenario
+    from .online import fly as run_flight
+
+    if strategy not in ("local", "window", "none"):
+        _fail(f"--strategy: unknown strategy {strategy!r}; choose local, window or none")
+    faults = [_parse_fault(item) for item in fault or []]
+    scenario = load_scenario(file)
+    sensor = Sensor(faults=tuple(faults)) if faults else None
+    with err_console.status(f"flying {scenario.name} ({strategy})..."):
+        flight = run_flight(scenario, strategy=strategy, sensor=sensor, planner=planner, seed=seed)
+    _write_json(out / "flight.json", flight.to_dict())
+    n_replans = len(flight.pieces)
+    out_console.print(f"{scenario.name} ({strategy}): [bold]{flight.status.value}[/bold] — {flight.message}; "
+                      f"{n_replans} replanned piece(s); wrote {out / 'flight.json'}")
+    if plot:
+        from .viz.online import write_figures
+
+        write_figures(flight, out)
+    if animate:
+        from .viz.online import animate as make_gif
+
+        make_gif(flight, out / "flight.gif")
+    if not flight:
+        raise typer.Exit(EXIT_NO_PATH)
+
+
+def _parse_fault(item: str) -> tuple[float, float]:
+    try:
+        a, b = (float(x) for x in item.split(":"))
+    except ValueError:
+        _fail(f"--fault: expected START:END in seconds, got {item!r}")
+    if not (0 <= a < b):
+        _fail(f"--fault: need 0 <= START < END, got {item!r}")
+    return a, b
 
 
 @app.command()

@@ -8,7 +8,6 @@ YAML with the same fields, see ``skyroute.io``), so a field path in an error mes
 from __future__ import annotations
 
 import math
-from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -358,7 +357,7 @@ class Scenario(_Model):
     def zlim(self) -> tuple[float, float]:
         return (self.bounds.min[2], self.bounds.max[2]) if self.dim == 3 else (-math.inf, math.inf)
 
-    @cached_property
+    @property
     def feature_size(self) -> float:
         """A length (m) below which the world has no detail: the smallest shape extent, else the world extent."""
         sizes = []
