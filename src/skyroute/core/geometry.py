@@ -143,48 +143,38 @@ class Shape(_Model):
         raise TypeError(f"{type(self).__name__} has no bounding box")
 
 
-class Circle(Shape):
-    """A disc (2D): ``center`` [x, y] m, ``radius`` m."""
+class _Ball(Shape):
+    """Shared by Circle and Sphere: a centre and a radius in the shape's own dimension."""
 
     _cheap: ClassVar[bool] = True
+
+    radius: PositiveFloat
+
+    @property
+    def dims(self):
+        return (len(self.center),)
+
+    def sdf(self, points):
+        p = _as_points(points, len(self.center))
+        return dist_to(p, self.center) - self.radius
+
+    def aabb(self, dim, zlim):
+        c = np.asarray(self.center)
+        return c - self.radius, c + self.radius
+
+
+class Circle(_Ball):
+    """A disc (2D): ``center`` [x, y] m, ``radius`` m."""
 
     type: Literal["circle"] = "circle"
     center: tuple[FiniteFloat, FiniteFloat]
-    radius: PositiveFloat
-
-    @property
-    def dims(self):
-        return (2,)
-
-    def sdf(self, points):
-        p = _as_points(points, 2)
-        return dist_to(p, self.center) - self.radius
-
-    def aabb(self, dim, zlim):
-        c = np.asarray(self.center)
-        return c - self.radius, c + self.radius
 
 
-class Sphere(Shape):
+class Sphere(_Ball):
     """A ball (3D): ``center`` [x, y, z] m, ``radius`` m."""
-
-    _cheap: ClassVar[bool] = True
 
     type: Literal["sphere"] = "sphere"
     center: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
-    radius: PositiveFloat
-
-    @property
-    def dims(self):
-        return (3,)
-
-    def sdf(self, points):
-        p = _as_points(points, 3)
-        return dist_to(p, self.center) - self.radius
-
-    def aabb(self, dim, zlim):
-        c = np.asarray(self.center)
-        return c - self.radius, c + self.radius
 
 
 class Box(Shape):
