@@ -9,6 +9,17 @@ from __future__ import annotations
 import sys
 import types
 
+# Results and the verifier load no numerical backend (casadi and cvxpy load inside ``refine`` only).
+from .pipeline import RefineStatus as RefineStatus
+from .pipeline import SolveReport as SolveReport
+from .pipeline import StageRecord as StageRecord
+from .pipeline import Trajectory as Trajectory
+from .verify import Tolerances as Tolerances
+from .verify import Verification as Verification
+
+__all__ = ["refine", "RefineStatus", "SolveReport", "StageRecord", "Trajectory", "Tolerances", "Verification"]
+# (the checker itself is ``skyroute.refine.verify.verify``; re-exporting it would shadow its module)
+
 
 def refine(plan, **options):
     """Refine a discrete plan into a verified trajectory. See ``skyroute.refine.pipeline.refine``."""

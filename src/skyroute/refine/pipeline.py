@@ -1,0 +1,450 @@
+"""``refine(plan) -> Trajectory``: resample, smooth (QP), optimise (NLP), verify, and fall back honestly.
+
+Every stage's path is verified independently (:func:`~skyroute.refine.verify.verify`); the returned
+trajectory is the NLP's when it verifies (SUCCESS), else the best verified earlier stage with a
+FALLBACK_* status whose message says why the NLP result was not used. A trajectory that fails any
+check is never marked usable: when no stage verifies the status is INFEASIBLE (the request cannot be
+met: :func:`precheck` proves it, or IPOPT finds the NLP locally infeasible from a warm start; the
+binding constraint is named) or FAILED (the solver did not get there).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..core.cost import CostBreakdown
+from ..core.plan import Plan, _jsonable
+from ..core.scenario import Scenario
+from ..errors import InfeasibleError, SolverError
+from .resample import min_spacing, prune, resample, straight_line, with_courses
+from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, course_deg, verify
+
+STAGES: tuple[str, ...] = ("resample", "smooth", "nlp")
+DEFAULT_WAYPOINTS = {2: 40, 3: 60}
+MARGIN_FRACTION = 2.5e-4
+REACH_SPACINGS = 2.0
+"""A shape's constraints are kept on samples within this many mean spacings of it (plus the ramp influence)."""
+"""Default margin: this fraction of the largest horizontal extent (paper_2d 5 mm, paper_3d 2.5 m)."""
+
+
+class RefineStatus(enum.StrEnum):
+    """Outcome of :func:`refine`. SUCCESS and FALLBACK_* carry a verified trajectory (``bool`` is True)."""
+
+    SUCCESS = "SUCCESS"
+    FALLBACK_SMOOTH = "FALLBACK_SMOOTH"
+    FALLBACK_RESAMPLED = "FALLBACK_RESAMPLED"
+    FALLBACK_DISCRETE = "FALLBACK_DISCRETE"
+    INFEASIBLE = "INFEASIBLE"
+    FAILED = "FAILED"
+
+    def __bool__(self) -> bool:
+        return self not in (RefineStatus.INFEASIBLE, RefineStatus.FAILED)
+
+
+_FALLBACK = {"smooth": RefineStatus.FALLBACK_SMOOTH, "resample": RefineStatus.FALLBACK_RESAMPLED,
+             "discrete": RefineStatus.FALLBACK_DISCRETE}
+
+
+@dataclass(frozen=True)
+class StageRecord:
+    """One stage's path: name, waypoints (m), cost, message, time (s) and its verification.
+
+    Earlier stages are verified only when needed (the NLP result did not verify and a fallback is
+    chosen); ``verification`` is None for a stage that was never checked.
+    """
+
+    name: str
+    waypoints: np.ndarray
+    cost: CostBreakdown
+    message: str = ""
+    time_s: float = 0.0
+    verification: Verification | None = None
+
+    def to_dict(self) -> dict:
+        v = self.verification
+        return {"stage": self.name, "verified": None if v is None else v.ok, "length": _length(self.waypoints),
+                "objective": self.cost.objective, "failures": [] if v is None else list(v.failures),
+                "message": self.message, "time_s": self.time_s}
+
+
+@dataclass(frozen=True)
+class SolveReport:
+    """How refinement went.
+
+    Attributes
+    ----------
+    status : RefineStatus
+    message : str
+        Why this status: the stage used, the NLP's outcome, the binding constraint when infeasible.
+    backend : str
+        Backend of the stage the waypoints come from (``ipopt``, ``osqp``, ``none``).
+    iterations : int
+        IPOPT iterations over all rounds (0 when the NLP did not run).
+    solve_time_s : float
+        IPOPT wall time over all rounds (s).
+    wall_time_s : float
+        Whole ``refine`` call (s), building included.
+    rounds : int
+        NLP solves (each re-linearises the FCL cuts).
+    cost_before, cost_after : CostBreakdown
+        The plan's and the trajectory's cost under the plan's CostModel, per term.
+    violations : dict
+        ``cost_after.violations``.
+    min_clearance : float
+        From the trajectory's verification (m).
+    binding : str or None
+        The binding constraint when INFEASIBLE (or when the NLP failed).
+    stages : tuple of StageRecord
+    extra : dict
+        Raw IPOPT statistics and model sizes; passed through unchanged, **no stability guaranteed**.
+    """
+
+    status: RefineStatus
+    message: str
+    backend: str
+    iterations: int
+    solve_time_s: float
+    wall_time_s: float
+    rounds: int
+    cost_before: CostBreakdown
+    cost_after: CostBreakdown
+    violations: dict
+    min_clearance: float
+    binding: str | None = None
+    stages: tuple[StageRecord, ...] = ()
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A refined path with its timing and the report of how it was made.
+
+    Attributes
+    ----------
+    waypoints : (N, dim) float array, m (ENU)
+    times : (N,) float array, s, at the vehicle's speed from the start
+    courses_deg : (N-1,) float array, course of each segment (deg clockwise from north)
+    climb_deg : (N-1,) float array, flight-path angle of each segment (deg, up positive; 0 in 2D)
+    report : SolveReport
+    verification : Verification of ``waypoints``
+    stage : str, the stage the waypoints come from (``nlp``, ``smooth``, ``resample``, ``discrete``)
+    plan : the Plan refined
+    """
+
+    waypoints: np.ndarray
+    times: np.ndarray
+    courses_deg: np.ndarray
+    climb_deg: np.ndarray
+    report: SolveReport
+    verification: Verification
+    stage: str
+    plan: Plan = field(repr=False, compare=False, default=None)
+
+    @property
+    def status(self) -> RefineStatus:
+        return self.report.status
+
+    @property
+    def length(self) -> float:
+        """Path length (m)."""
+        return _length(self.waypoints)
+
+    def __bool__(self) -> bool:
+        return bool(self.report.status)
+
+    def to_dict(self) -> dict:
+        """``trajectory.json`` (DESIGN.md "Results on disk"): the plan's fields, then the refined ones."""
+        d = self.plan.to_dict() if self.plan is not None else {}
+        r = self.report
+        d.update({
+            "plan_status": d.get("status"),
+            "status": r.status.value,
+            "message": r.message,
+            "waypoints": self.waypoints.tolist(),
+            "length": self.length,
+            "cost": r.cost_after.to_dict(),
+            "cost_before": r.cost_before.to_dict(),
+            "times": self.times.tolist(),
+            "courses_deg": self.courses_deg.tolist(),
+            "climb_deg": self.climb_deg.tolist(),
+            "solve": {"status": r.status.value, "stage": self.stage, "backend": r.backend, "iterations": r.iterations,
+                      "time": r.solve_time_s, "wall_time_s": r.wall_time_s, "rounds": r.rounds,
+                      "binding": r.binding, "message": r.message},
+            "verification": self.verification.to_dict(),
+            "stages": [s.to_dict() for s in r.stages],
+        })
+        return _jsonable(d)
+
+
+def _length(p: np.ndarray) -> float:
+    p = np.asarray(p, float)
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+
+
+def default_margin(scenario: Scenario) -> float:
+    """Clearance (m) kept beyond the vehicle radius by the optimiser: 2.5e-4 of the largest horizontal extent."""
+    ext = scenario.bounds.hi[:2] - scenario.bounds.lo[:2]
+    return MARGIN_FRACTION * float(np.max(ext))
+
+
+def _check_options(n_waypoints, stages, max_rounds, margin) -> tuple[str, ...]:
+    if n_waypoints is not None and (not isinstance(n_waypoints, int | np.integer) or isinstance(n_waypoints, bool)
+                                    or n_waypoints < 3):
+        raise ValueError(f"The 'n_waypoints' parameter of refine must be an int in the range [3, inf). Got {n_waypoints!r} instead.")
+    stages = tuple(stages)
+    if not stages or any(s not in STAGES for s in stages) or list(stages) != sorted(stages, key=STAGES.index) \
+            or len(set(stages)) != len(stages):
+        raise ValueError(f"The 'stages' parameter of refine must be an ordered subset of {STAGES}. Got {stages!r} instead.")
+    if stages[0] != "resample":
+        raise ValueError(f"The 'stages' parameter of refine must start with 'resample' (the later stages need its "
+                         f"N waypoints). Got {stages!r} instead.")
+    if not isinstance(max_rounds, int | np.integer) or max_rounds < 1:
+        raise ValueError(f"The 'max_rounds' parameter of refine must be an int in the range [1, inf). Got {max_rounds!r} instead.")
+    if margin is not None and not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
+        raise ValueError(f"The 'margin' parameter of refine must be a float in the range [0, inf). Got {margin!r} instead.")
+    return stages
+
+
+def precheck(scenario: Scenario, l_min: float) -> str | None:
+    """A reason the request is infeasible on its face, or None.
+
+    The final segment must arrive along a course within the attack tolerance and the first must leave
+    along the start course; if every such segment of length ``l_min`` (m) would begin (end) outside
+    the bounds or inside a shape, no trajectory exists. Cheap, conservative: None proves nothing.
+    """
+    lo, hi = scenario.bounds.lo, scenario.bounds.hi
+    step = max(l_min, 1e-6 * float(np.max(hi - lo)))
+
+    def blocked(points: np.ndarray) -> np.ndarray:
+        out = np.any((points < lo - 1e-12) | (points > hi + 1e-12), axis=1)
+        if scenario.obstacles or scenario.no_fly:
+            out |= scenario.clearance(points) < 0
+        return out
+
+    goal, start = scenario.goal_point, scenario.start_point
+    if scenario.goal.attack_course_deg is not None:
+        a, tol = scenario.goal.attack_course_deg, scenario.goal.attack_tolerance_deg
+        c = np.radians(np.linspace(a - tol, a + tol, 73))
+        e = np.zeros((len(c), scenario.dim))
+        e[:, 0], e[:, 1] = np.sin(c), np.cos(c)
+        if np.all(blocked(goal - step * e)):
+            return (f"terminal attack course (goal.attack_course_deg = {a:g} +- {tol:g}): every final segment "
+                    f"along it would start outside the bounds or inside a shape; choose a course that reaches the "
+                    f"goal from inside the world")
+    if scenario.start.course_deg is not None:
+        c0 = math.radians(scenario.start.course_deg)
+        e = np.zeros(scenario.dim)
+        e[0], e[1] = math.sin(c0), math.cos(c0)
+        if blocked((start + step * e)[None, :])[0]:
+            return (f"start course (start.course_deg = {scenario.start.course_deg:g}): the first segment would leave "
+                    f"the bounds or enter a shape at once; change the course or move the start")
+    return None
+
+
+def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...] = STAGES,
+           ipopt_options: dict | None = None, cold_start: bool = False, max_rounds: int = 4,
+           margin: float | None = None, tolerances: Tolerances | None = None) -> Trajectory:
+    """Refine a discrete plan into a verified, flyable trajectory.
+
+    Parameters
+    ----------
+    plan : Plan
+        A plan with a path and its ``problem`` (any planner: lattice, aco, aca).
+    n_waypoints : int, optional
+        N; default 40 in 2D, 60 in 3D, fewer when ``min_turn_radius`` forces a longer spacing.
+    stages : tuple of str
+        Ordered subset of ``("resample", "smooth", "nlp")`` starting with ``"resample"``.
+    ipopt_options : dict, optional
+        IPOPT options over :data:`skyroute.refine.nlp.IPOPT_DEFAULTS` (e.g. ``max_iter``, ``tol``,
+        ``print_level``).
+    cold_start : bool
+        Start the NLP from the straight start-goal line instead of the smoothed plan (benchmarks);
+        the resample and smooth stages are then skipped, the discrete plan stays as the fallback.
+    max_rounds : int
+        Bound on NLP solves in the FCL cut loop.
+    margin : float, optional
+        Clearance (m) beyond the vehicle radius that pruning, smoothing and the NLP keep; default
+        :func:`default_margin`.
+    tolerances : Tolerances, optional
+        Verification slack.
+
+    Returns
+    -------
+    Trajectory
+        Expected failures are statuses (FALLBACK_*, INFEASIBLE, FAILED), never exceptions.
+
+    Raises
+    ------
+    InfeasibleError
+        The plan carries no path to refine (and ``cold_start`` is False).
+    SolverError
+        The plan has no ``problem`` attached, or a backend crashed.
+    ValueError
+        An option is out of range.
+    """
+    t_start = time.perf_counter()
+    stages = _check_options(n_waypoints, stages, max_rounds, margin)
+    problem = getattr(plan, "problem", None)
+    if problem is None:
+        raise SolverError("the plan has no problem attached (scenario, world, cost); plan it with skyroute.plan()")
+    has_path = len(plan.waypoints) >= 2
+    if not has_path and not cold_start:
+        raise InfeasibleError(f"the plan has no path to refine (status {plan.status.value}: {plan.message}); "
+                              f"plan with a finer resolution, or pass cold_start=True")
+    scenario, world, cost = problem.scenario, problem.world, problem.cost
+    margin = default_margin(scenario) if margin is None else float(margin)
+    tol = tolerances or Tolerances()
+    records: list[StageRecord] = []
+
+    def record(name, path, message="", t0=None):
+        path = np.asarray(path, float)
+        rec = StageRecord(name, path, cost.evaluate(path), message, 0.0 if t0 is None else time.perf_counter() - t0)
+        records.append(rec)
+        return rec
+
+    if has_path:
+        record("discrete", plan.waypoints, f"{plan.planner} plan")
+    cost_before = records[0].cost if records else cost.evaluate(straight_line(scenario, 2))
+
+    s_min = min_spacing(scenario)
+    d_h = float(np.linalg.norm(scenario.goal_point[:2] - scenario.start_point[:2]))
+    n = n_waypoints or DEFAULT_WAYPOINTS[scenario.dim]
+    if s_min > 0:  # N - 1 segments of at least s_min must fit comfortably in the start-goal distance
+        n = max(3, min(n, int(0.8 * d_h / s_min) + 1))
+
+    start_path = None
+    if not cold_start:
+        t0 = time.perf_counter()
+        pruned = prune(plan.waypoints, world, margin=2.0 * margin)
+        lead = max(s_min, _length(pruned) / (n - 1))
+        pruned = with_courses(pruned, world, lead=lead, margin=2.0 * margin)
+        resampled = resample(pruned, n, min_spacing=s_min)
+        if len(resampled) != n:  # more pruned corners than N: take N evenly from the discrete path instead
+            resampled = resample(plan.waypoints, max(n, len(resampled)), min_spacing=s_min)
+            n = len(resampled)
+        record("resample", resampled, f"pruned to {len(pruned)} vertices, {n} waypoints", t0)
+        start_path = resampled
+        if "smooth" in stages:
+            from .smooth import smooth
+
+            t0 = time.perf_counter()
+            sm = smooth(scenario, resampled, margin=margin)
+            if sm.ok:
+                record("smooth", sm.waypoints, f"OSQP: {sm.status}, {sm.iterations} iterations", t0)
+                start_path = sm.waypoints
+    else:
+        start_path = straight_line(scenario, n)
+
+    ref_len = _length(start_path)
+    l_min = max(s_min, 0.01 * ref_len / (n - 1))
+    l_max = max(3.0 * ref_len / (n - 1), 1.5 * l_min)
+    nlp_message, binding, infeasible = "", None, False
+    iterations, solve_time, rounds, extra = 0, 0.0, 0, {}
+    reason = precheck(scenario, l_min)
+    if reason is not None:
+        infeasible, binding = True, reason
+        nlp_message = f"infeasible request: {reason}"
+    elif "nlp" in stages:
+        from .nlp import SAMPLES, TURN_FORMS, analytic_pieces, model_for, optimise, select_pairs
+
+        t0 = time.perf_counter()
+        # Constraints near the initial path only; farther ones come back as cuts if the path goes there.
+        ramps = cost.weights.obstacle > 0 or cost.weights.no_fly > 0  # the ramps see shapes within `influence`
+        reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + scenario.vehicle.radius + margin
+        pairs = select_pairs(scenario, analytic_pieces(scenario)[0], start_path, SAMPLES, reach)
+        build_s, attempts = 0.0, []
+        # A small portfolio: if IPOPT fails on the first formulation of the turn limit, the other one
+        # (different curvature, different iterates) gets one try from the same start.
+        for form in TURN_FORMS:
+            tb = time.perf_counter()
+            try:
+                model = model_for(scenario, cost, n, margin=margin, pairs=pairs, ipopt_options=ipopt_options, turn_form=form)
+                build_s += time.perf_counter() - tb
+                out = optimise(model, cost, world, start_path, l_min=l_min, l_max=l_max, max_rounds=max_rounds,
+                               tolerances=tol)
+            except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
+                raise SolverError(f"IPOPT failed to run: {exc}") from exc
+            attempts.append((form, out))
+            iterations += out.iterations
+            solve_time += out.solve_time_s
+            rounds += out.rounds
+            if out.verified or out.infeasible:
+                break
+        form, out = attempts[-1]
+        extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": build_s, "turn_form": form,
+                 "attempts": [{"turn_form": f, "return_status": o.return_status, "iterations": o.iterations,
+                               "verified": o.verified} for f, o in attempts],
+                 "n_constraints": model.n_constraints, "n_variables": model.n * model.dim, "cuts": out.cuts,
+                 "note": "raw IPOPT statistics, passed through unchanged; no stability guaranteed"}
+        nlp_message = out.message + (f" (after a retry with the {form} turn constraint)" if len(attempts) > 1 else "")
+        if not out.verified and len(attempts) > 1:
+            nlp_message = "; ".join(f"{f} turn constraint: {o.message}" for f, o in attempts)
+        if out.binding:
+            name, _, where = out.binding[0]
+            binding = name + (f" at {where}" if where else "")
+        # IPOPT's local infeasibility counts as evidence only from a warm start: from the straight line it
+        # mostly means the start was poor (the same world often solves warm).
+        infeasible = out.infeasible and not cold_start
+        # An unconverged IPOPT iterate is not used even if it happens to verify: SUCCESS means converged.
+        verification = out.verification if out.verification is not None else verify(scenario, out.waypoints, world, tol)
+        if not out.ipopt_ok:
+            verification = replace(verification, ok=False, failures=(*verification.failures, f"IPOPT did not converge ({out.return_status})"))
+        records.append(StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), nlp_message,
+                                   time.perf_counter() - t0, verification))
+    else:
+        nlp_message = "the nlp stage was not requested"
+
+    def check(rec: StageRecord) -> StageRecord:
+        if rec.verification is None:
+            rec = replace(rec, verification=verify(scenario, rec.waypoints, world, tol))
+            records[records.index(next(r for r in records if r.name == rec.name))] = rec
+        return rec
+
+    chosen, status, message = _choose(records, check, nlp_message, infeasible, binding, reason is not None)
+    p = chosen.waypoints
+    seg = np.diff(p, axis=0)
+    times = np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / scenario.vehicle.speed
+    report = SolveReport(
+        status=status, message=message, backend={"nlp": "ipopt", "smooth": "osqp"}.get(chosen.name, "none"),
+        iterations=iterations, solve_time_s=solve_time, wall_time_s=time.perf_counter() - t_start, rounds=rounds,
+        cost_before=cost_before, cost_after=chosen.cost, violations=dict(chosen.cost.violations),
+        min_clearance=chosen.verification.min_clearance, binding=binding if not status else None,
+        stages=tuple(records), extra=extra,
+    )
+    return Trajectory(p, times, course_deg(seg) if len(seg) else np.zeros(0), climb_angles_deg(p), report,
+                      chosen.verification, chosen.name, plan)
+
+
+def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: bool, binding: str | None,
+            request_infeasible: bool) -> tuple[StageRecord, RefineStatus, str]:
+    """The NLP result if verified, else the verified earlier stage of least objective, else a failure.
+
+    Earlier stages are verified here, best objective first, only until one passes.
+    """
+    last = records[-1]
+    if last.name == "nlp" and last.verification is not None and last.verification.ok:
+        return last, RefineStatus.SUCCESS, nlp_message
+    if not request_infeasible:  # an infeasible request: no stage can pass, so none is checked
+        for rec in sorted((r for r in records if r.name != "nlp"), key=lambda r: (r.cost.objective, -records.index(r))):
+            rec = check(rec)
+            if rec.verification.ok:
+                why = nlp_message or "the NLP did not run"
+                return rec, _FALLBACK[rec.name], f"{why}; returning the verified {rec.name} path instead"
+    last = check(records[-1])
+    if infeasible:
+        text = nlp_message if binding is None or binding in nlp_message else f"{nlp_message}; binding constraint: {binding}"
+        return last, RefineStatus.INFEASIBLE, text
+    failures = "; ".join(last.verification.failures)
+    return last, RefineStatus.FAILED, (f"{nlp_message}; no stage produced a verified trajectory "
+                                       f"(last: {last.name}: {failures})")
+
+
+# Re-exported for callers who format angles like the report does.
+__all__ = ["refine", "Trajectory", "SolveReport", "RefineStatus", "StageRecord", "precheck", "default_margin",
+           "angle_diff_deg"]

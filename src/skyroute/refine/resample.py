@@ -1,0 +1,199 @@
+"""Stage 1 of refinement: line-of-sight pruning that keeps clearance, then N waypoints with bounded spacing.
+
+A lattice path is a staircase of short edges; its corners are lattice points, not the obstacle corners
+the optimum bends around. Pruning replaces runs of edges by straight shortcuts whose swept capsule
+(vehicle radius plus ``margin``) is clear, so the shortcut keeps at least ``margin`` of clearance. The
+pruned polyline is then split into ``n`` waypoints: its corners are kept (a uniform arc-length
+resampling would cut them, and the cut could collide), and the remaining points go to the pieces in
+proportion to their length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.collision import CollisionWorld
+from ..core.scenario import Scenario
+
+
+def min_spacing(scenario: Scenario) -> float:
+    """Spacing (m) at which a turn of ``max_turn_deg`` per waypoint keeps radius >= ``min_turn_radius``.
+
+    Three waypoints ``l`` apart that turn by ``theta`` lie on a circle of radius ``l / (2 sin(theta / 2))``,
+    so ``l >= R * 2 sin(max_turn / 2)`` keeps every turn at radius ``R`` or more. 0 without a radius limit.
+    """
+    veh = scenario.vehicle
+    if veh.min_turn_radius <= 0:
+        return 0.0
+    return veh.min_turn_radius * 2.0 * math.sin(math.radians(min(veh.max_turn_deg, 180.0)) / 2.0)
+
+
+def _dedupe(path: np.ndarray) -> np.ndarray:
+    keep = np.r_[True, np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-12]
+    return path[keep]
+
+
+def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passes: int = 2) -> np.ndarray:
+    """Greedy line-of-sight shortcutting that keeps ``margin`` (m) of clearance.
+
+    From each kept vertex, the farthest vertex reachable by a monotone run of clear shortcuts is found
+    by galloping then bisection over the remaining vertices (``O(log n)`` capsule checks per kept vertex);
+    a shortcut is clear when its capsule of radius ``vehicle.radius + margin`` touches nothing. Where
+    even the next original edge is not clear with the margin (lattice edges may graze a surface), that
+    edge is kept as it is, so pruning never makes a path worse than its input.
+
+    Parameters
+    ----------
+    path : (n, dim) float array, m
+    world : CollisionWorld
+    margin : float, m
+    passes : int
+        Repetitions; a second pass shortcuts across the first pass's vertices.
+
+    Returns
+    -------
+    (m, dim) float array, m <= n, same first and last point.
+    """
+    p = _dedupe(np.asarray(path, float))
+    scenario = world.scenario
+    radius = scenario.vehicle.radius + margin
+    # Analytic distances settle most shortcuts without FCL (about 100x cheaper per point); meshes and
+    # terrain have no cheap exact distance, so there FCL decides every shortcut.
+    analytic = scenario.terrain is None and not any(s.type == "mesh" for _, _, s in scenario.all_shapes())
+    slack = getattr(world, "tessellation_error", 0.0) + 1e-9 * float(np.max(scenario.bounds.hi - scenario.bounds.lo))
+    for _ in range(max(1, passes)):
+        if len(p) <= 2:
+            break
+
+        def clear(i: int, j: int, p=p) -> bool:
+            if analytic:
+                length = float(np.linalg.norm(p[j] - p[i]))
+                m = int(min(max(8, np.ceil(length / max(scenario.feature_size / 8.0, 1e-12))), 512))
+                t = np.linspace(0.0, 1.0, m + 1)[:, None]
+                c = scenario.clearance(p[i] + t * (p[j] - p[i])) - margin
+                if c.min() < 0:  # a sample is within the margin: FCL's capsule would touch too
+                    return False
+                if c.min() - 0.5 * length / m > slack:  # 1-Lipschitz bound: the whole capsule is clear
+                    return True
+            return bool(world.segments_clear(p[i : i + 1], p[j : j + 1], radius)[0])
+
+        kept = [0]
+        i, n = 0, len(p)
+        while i < n - 1:
+            if clear(i, n - 1):
+                kept.append(n - 1)
+                break
+            good, step = i + 1, 1
+            bad = n - 1
+            while good + step < n - 1:  # gallop: i -> good + step while clear
+                if clear(i, good + step):
+                    good += step
+                    step *= 2
+                else:
+                    bad = good + step
+                    break
+            while bad - good > 1:  # bisect between the last clear and the first blocked vertex
+                mid = (good + bad) // 2
+                if clear(i, mid):
+                    good = mid
+                else:
+                    bad = mid
+            kept.append(good)
+            i = good
+        new = p[kept]
+        if len(new) == len(p):
+            break
+        p = new
+    return p
+
+
+def resample(path: np.ndarray, n: int, *, min_spacing: float = 0.0) -> np.ndarray:
+    """``n`` waypoints along a polyline, keeping its corners, spacing as even as the corners allow.
+
+    Each piece of the polyline gets ``k_j >= 1`` equal sub-segments with ``sum k_j = n - 1``, allotted
+    by largest remainder in proportion to length, then rebalanced so that no sub-segment is shorter than
+    ``min_spacing`` where the piece is long enough (a piece shorter than ``min_spacing`` stays whole).
+
+    Parameters
+    ----------
+    path : (m, dim) float array, m
+    n : int
+        Number of waypoints, at least the number of corners plus the two ends.
+    min_spacing : float, m
+
+    Returns
+    -------
+    (n, dim) float array; if the polyline has more vertices than ``n``, it is returned unchanged.
+    """
+    p = _dedupe(np.asarray(path, float))
+    pieces = len(p) - 1
+    if pieces < 1:
+        return np.repeat(p[:1], max(n, 2), axis=0)
+    if n - 1 <= pieces:
+        return p
+    L = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    share = L / L.sum() * (n - 1)
+    k = np.maximum(1, np.floor(share).astype(int))
+    while k.sum() > n - 1:  # floors of tiny pieces were raised to 1: take back from the longest
+        j = int(np.argmax(np.where(k > 1, L / k, -np.inf)))
+        k[j] -= 1
+    remainder = share - k
+    for j in np.argsort(-remainder)[: n - 1 - k.sum()]:
+        k[j] += 1
+    if min_spacing > 0:
+        # Move sub-segments from pieces whose spacing is below the bound to the piece with most room.
+        for _ in range(int(k.sum())):
+            short = np.flatnonzero((L / k < min_spacing) & (k > 1))
+            if short.size == 0:
+                break
+            j = int(short[np.argmin(L[short] / k[short])])
+            k[j] -= 1
+            k[int(np.argmax(L / (k + 1)))] += 1
+    out = [p[:1]]
+    for j in range(pieces):
+        t = np.arange(1, k[j] + 1)[:, None] / k[j]
+        out.append(p[j] + t * (p[j + 1] - p[j]))
+    return np.vstack(out)
+
+
+def with_courses(path: np.ndarray, world: CollisionWorld, *, lead: float, margin: float = 0.0) -> np.ndarray:
+    """Prepend a lead-out along ``start.course_deg`` and append a lead-in along ``goal.attack_course_deg``.
+
+    The NLP must leave along the start course and arrive within the attack tolerance; a warm start that
+    already does so is far easier for it. Each point ``lead`` (m) from the start (goal) is added only if
+    it lies in bounds and the new segment and its join to the path are clear with ``margin``; the
+    path is left unchanged otherwise.
+    """
+    p = np.asarray(path, float)
+    s = world.scenario
+    radius = s.vehicle.radius + margin
+    lo, hi = s.bounds.lo, s.bounds.hi
+
+    def point(origin, course_deg, sign):
+        c = math.radians(course_deg)
+        e = np.zeros(s.dim)
+        e[0], e[1] = math.sin(c), math.cos(c)
+        return origin + sign * lead * e
+
+    if s.start.course_deg is not None and len(p) >= 2:
+        q = point(p[0], s.start.course_deg, 1.0)
+        if np.all((q >= lo) & (q <= hi)) and world.segments_clear(np.array([p[0], q]), np.array([q, p[1]]), radius).all():
+            p = np.vstack([p[:1], q, p[1:]])
+    if s.goal.attack_course_deg is not None and len(p) >= 2:
+        q = point(p[-1], s.goal.attack_course_deg, -1.0)
+        if np.all((q >= lo) & (q <= hi)) and world.segments_clear(np.array([p[-2], q]), np.array([q, p[-1]]), radius).all():
+            p = np.vstack([p[:-1], q, p[-1:]])
+    return p
+
+
+def spacing(path: np.ndarray) -> np.ndarray:
+    """Segment lengths (m) of a polyline."""
+    return np.linalg.norm(np.diff(np.asarray(path, float), axis=0), axis=1)
+
+
+def straight_line(scenario: Scenario, n: int) -> np.ndarray:
+    """``n`` evenly spaced waypoints from start to goal (the cold start of the NLP)."""
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return scenario.start_point + t * (scenario.goal_point - scenario.start_point)

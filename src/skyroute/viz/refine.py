@@ -1,0 +1,69 @@
+"""Figures of a refined trajectory: path over the plan, turn and climb angles against their limits, altitude profile."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..refine.verify import climb_angles_deg, turn_angles_deg
+from .world import draw_world, new_figure, save
+
+
+def plot_trajectory(trajectory, plan=None, path=None):
+    """Draw ``trajectory`` (a ``skyroute.refine.Trajectory``) and write it to ``path`` (PNG) if given.
+
+    Panels: the world (top view) with the plan and the refined path; the heading change per waypoint
+    and, in 3D, the climb angle per segment against the vehicle's limits; in 3D, the altitude (AGL)
+    along the path with the altitude band. Returns the figure when ``path`` is None.
+    """
+    plan = plan if plan is not None else trajectory.plan
+    scenario = plan.problem.scenario
+    three_d = scenario.dim == 3
+    fig, axes = new_figure(3 if three_d else 2, width=5.2, height=4.6)
+    ax = axes[0][0]
+    draw_world(ax, scenario)
+    if plan is not None and len(plan.waypoints):
+        w = plan.waypoints
+        ax.plot(w[:, 0], w[:, 1], "--", color="0.45", lw=1.2, label=f"{plan.planner} plan ({plan.length:.1f} m)")
+    w = trajectory.waypoints
+    ax.plot(w[:, 0], w[:, 1], "-", color="tab:blue", lw=2, label=f"refined ({trajectory.length:.1f} m)")
+    ax.plot(w[:, 0], w[:, 1], ".", color="tab:blue", ms=3)
+    ax.set_title(f"{scenario.name}: {trajectory.status.value}")
+    ax.legend(loc="best", fontsize=7)
+
+    veh = scenario.vehicle
+    ax = axes[0][1]
+    turns = turn_angles_deg(w)
+    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color="tab:blue", label="heading change")
+    ax.axhline(veh.max_turn_deg, color="tab:red", ls="--", label=f"max_turn_deg {veh.max_turn_deg:g}")
+    if three_d:
+        climb = climb_angles_deg(w)
+        ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")
+        ax.axhline(veh.max_climb_deg, color="tab:green", ls=":", label=f"max_climb_deg {veh.max_climb_deg:g}")
+        ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
+    ax.set_xlabel("waypoint")
+    ax.set_ylabel("angle (deg)")
+    ax.set_title("turn" + (" and climb" if three_d else "") + " against limits")
+    ax.legend(fontsize=7)
+
+    if three_d:
+        ax = axes[0][2]
+        s_along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]
+        ax.plot(s_along, scenario.altitude_agl(w), "-", color="tab:blue", label="refined (AGL)")
+        if plan is not None and len(plan.waypoints):
+            pw = plan.waypoints
+            ps = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pw, axis=0), axis=1))]
+            ax.plot(ps, scenario.altitude_agl(pw), "--", color="0.45", label="plan (AGL)")
+        band = veh.altitude
+        if band is not None:
+            ax.axhspan(band.min, band.max, color="tab:green", alpha=0.08, label="altitude band")
+            ax.axhline(band.cruise, color="tab:green", ls=":", label=f"cruise {band.cruise:g} m")
+        if scenario.terrain is not None:
+            ax.plot(s_along, scenario.terrain.height(w), color="tab:brown", label="terrain height")
+        ax.set_xlabel("distance along path (m)")
+        ax.set_ylabel("altitude (m)")
+        ax.set_title("altitude profile")
+        ax.legend(fontsize=7)
+    if path is None:
+        return fig
+    save(fig, path)
+    return None
