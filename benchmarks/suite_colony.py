@@ -6,11 +6,18 @@ Reported per world and planner: median/min/max/mean final objective (``CostModel
 of the median to the optimum, iterations to converge, inflection points and wall time (median). This
 is the shape of Paper A's Figures 6 and 10-11 and Tables 5-7 (mean, max and best of ten runs).
 
-A second table runs both colonies with Paper A's own heuristic, ``eta = r / d(j, G)`` (ACA with
-``lam = 1``): that is where the potential field has work to do, and where Paper A's claim is tested.
+2D worlds use a 1 m lattice; 3D worlds the library's default (paper_3d 250 m, ~13k nodes; the random
+3D worlds 200 m), where ``LatticeSearch`` is exact. With the colonies' default heuristic (the reduced
+cost against the exact (node, heading) cost-to-go, ``turn_gain = 1``) the first iteration usually
+holds the optimum already, so ratios of 1.000 and ACA/ACO ties are expected (see
+:mod:`skyroute.core.planners._colony`).
 
-Timing: the per-problem set-up a colony caches on the problem (reverse Dijkstra, heading tables, the
-APF field) is paid by a one-iteration warm-up and reported as ``setup s``; ``wall s`` is the median
+A second table runs both colonies with Paper A's own heuristic, ``eta = r / d(j, G)`` (ACA with
+``lam = 1``; the one-step turn charge at 0.15, as this table was first run): that is where the
+potential field and the pheromone have work to do, and where Paper A's claim is tested.
+
+Timing: the per-problem set-up a colony caches on the problem (the reverse Dijkstras over nodes and
+(node, heading) states, heading tables, the APF field) is paid by a one-iteration warm-up and reported as ``setup s``; ``wall s`` is the median
 planning time after it, and ``cpu s`` the process time, which is what to read when the machine is busy.
 """
 
@@ -33,10 +40,13 @@ from .worlds import random_world_2d, random_world_3d
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 COLONIES = ("aco", "aca")
 N_ANTS, N_ITERATIONS = 30, 50
-EXACT_TRANSITIONS = 20_000_000  # lets LatticeSearch stay exact (a true lower bound) on paper_3d at 200 m
-RES_2D, RES_3D = 1.0, 200.0
+EXACT_TRANSITIONS = 25_000_000  # LatticeSearch's default: exact (a true lower bound) on every world here
+RES_2D, RES_3D = 1.0, None  # 3D: the library's default lattice (paper_3d 250 m, ~13k nodes; random 3D 200 m)
 # Paper A's own setting: eta = r / d(j, G) for both; ACA at the field weight that suits that weak heuristic.
-PAPER_HEURISTIC = {"aco": {"distance": "euclidean"}, "aca": {"distance": "euclidean", "lam": 1.0}}
+# turn_gain stays at the one-step turn charge this table was first run with (0.15; the engine default of 1 is
+# tuned for the geodesic heuristic, whose cost-to-go carries the turns).
+PAPER_HEURISTIC = {"aco": {"distance": "euclidean", "turn_gain": 0.15},
+                   "aca": {"distance": "euclidean", "lam": 1.0, "turn_gain": 0.15}}
 
 
 def _worlds(quick: bool):
@@ -106,7 +116,7 @@ def run(quick: bool = False) -> dict:
         problem = Problem.build(scenario, resolution=res)
         t = time.perf_counter()
         exact = LatticeSearch(max_transitions=EXACT_TRANSITIONS).plan(problem)
-        reference.append({"world": world, "resolution": res, "nodes": problem.lattice.n_nodes,
+        reference.append({"world": world, "resolution": problem.lattice.resolution, "nodes": problem.lattice.n_nodes,
                           "optimum": exact.cost.objective, "exact": exact.extra.get("exact"),
                           "saturated": ",".join(exact.extra.get("saturated", [])), "lattice s": time.perf_counter() - t,
                           "inflections": exact.inflection_points})
@@ -153,8 +163,10 @@ def _targets(rows: list[dict], timing: list[dict], quick: bool) -> list[dict]:
         target(f"ACA median cost <= 1.03 x optimum on the {suite} suite (median over worlds)",
                f"{np.median(ratios):.4f} (worlds within: {share:.0%}, worst {max(ratios):.3f})", np.median(ratios) <= 1.03)
     wins = [by[(w, "aca")]["median"] <= by[(w, "aco")]["median"] * (1 + 1e-9) for w in worlds]
-    target("ACA median cost <= ACO's on >= 80% of worlds (same budget)", f"{sum(wins)}/{len(wins)} = {np.mean(wins):.0%}",
-           np.mean(wins) >= 0.8)
+    ties = sum(abs(by[(w, "aca")]["median"] - by[(w, "aco")]["median"]) <= 1e-9 * max(1.0, abs(by[(w, "aco")]["median"]))
+               for w in worlds)
+    target("ACA median cost <= ACO's on >= 80% of worlds (same budget)",
+           f"{sum(wins)}/{len(wins)} = {np.mean(wins):.0%} ({ties} of them ties)", np.mean(wins) >= 0.8)
     itc = float(np.median([r["iterations to converge"] for r in aca if r["iterations to converge"] is not None]))
     target("ACA median iterations to converge <= 20", f"{itc:g}", itc <= 20)
     target("paper_2d wall time per plan (30 ants, 50 iterations) <= 50 ms",

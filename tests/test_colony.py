@@ -13,7 +13,7 @@ import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
 import skyroute.core.planners.aco  # noqa: F401  (registers "aco")
 from skyroute.core.plan import Status, Termination
 from skyroute.core.planners import REGISTRY, LatticeSearch, make_planner
-from skyroute.core.planners._colony import ColonyGraph, base_eta, inverse_eta, step_weights, walk
+from skyroute.core.planners._colony import ColonyGraph, inverse_eta, step_model, step_weights, walk
 from skyroute.core.planners.aca import AntColonyPotentialField
 from skyroute.core.planners.aco import AntColony
 from skyroute.core.problem import Problem
@@ -21,7 +21,7 @@ from skyroute.io import scenario_from_dict
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BUDGET = Termination(max_iterations=12)  # small: the contract does not need converged colonies
-ACA_TOLERANCE = 0.02  # ACA's median objective on paper_2d at 1 m, relative to the exact lattice optimum
+ACA_TOLERANCE = 0.01  # ACA's median objective on paper_2d at 1 m (and on a small 3D world), relative to the exact lattice optimum
 PLANNERS = sorted(REGISTRY)
 COLONIES = [name for name in PLANNERS if REGISTRY[name].stochastic]
 
@@ -165,9 +165,11 @@ def test_incremental_ant_score_equals_cost_evaluate(make, distance, tabulated):
     graph = ColonyGraph.of(problem)
     tau = np.ones(problem.lattice.n_nodes + 1)
     steps = int(4 * graph.hops[problem.lattice.start])
-    inv = inverse_eta(graph, base_eta(problem, distance))
-    weights = step_weights(graph, inv, planner, problem.lattice.resolution) if tabulated else None
-    walks = walk(graph, problem, tau, inv, planner, np.random.default_rng(0), steps, weights=weights)
+    model = step_model(problem, distance, planner.turn_gain)
+    weights = step_weights(graph, model, planner.beta) if tabulated else None
+    if tabulated:
+        assert weights is not None
+    walks = walk(graph, problem, tau, model, None, planner, np.random.default_rng(0), steps, weights=weights)
     arrived = np.flatnonzero(walks.arrived)
     assert arrived.size >= 5
     for ant in arrived:
@@ -177,16 +179,19 @@ def test_incremental_ant_score_equals_cost_evaluate(make, distance, tabulated):
         assert walks.score[ant] == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
-def test_tabulated_and_per_step_walks_agree(paper_2d):
+@pytest.mark.parametrize("bound", [np.inf, 1.3], ids=["no-bound", "branch-and-bound"])
+def test_tabulated_and_per_step_walks_agree(paper_2d, optimum, bound):
     """The lookup tables are an optimisation only: the same draws give the same walks and scores."""
-    planner = AntColonyPotentialField()
+    planner = AntColonyPotentialField(turn_gain=0.5)  # a partial cost-to-go: walks spread out
     graph = ColonyGraph.of(paper_2d)
+    model = step_model(paper_2d, planner.distance, planner.turn_gain)
     inv = inverse_eta(graph, planner.heuristic(paper_2d, 0, 50))
     steps = int(4 * graph.hops[paper_2d.lattice.start])
     runs = []
-    for weights in (step_weights(graph, inv, planner, paper_2d.lattice.resolution), None):
+    for weights in (step_weights(graph, model, planner.beta), None):
         tau = np.linspace(0.5, 2.0, paper_2d.lattice.n_nodes + 1)
-        runs.append((walk(graph, paper_2d, tau, inv, planner, np.random.default_rng(5), steps, weights=weights), tau))
+        runs.append((walk(graph, paper_2d, tau, model, inv, planner, np.random.default_rng(5), steps,
+                          bound * optimum, weights=weights), tau))
     (a, tau_a), (b, tau_b) = runs
     np.testing.assert_array_equal(a.arrived, b.arrived)
     np.testing.assert_array_equal(a.length, b.length)
@@ -212,17 +217,92 @@ def test_colony_solves_a_3d_world():
     assert plan.cost.objective >= LatticeSearch().plan(problem).cost.objective - 1e-9
 
 
+@pytest.fixture(scope="module")
+def paper_3d_coarse() -> Problem:
+    """Paper A's 3D world at 500 m (1.7k nodes): small enough for tests, and turns still dominate its objective."""
+    return Problem.build(skyroute.load_scenario(EXAMPLES / "paper_3d.toml"), resolution=500.0)
+
+
+@pytest.mark.parametrize("name", COLONIES)
+def test_colony_is_within_tolerance_of_the_optimum_in_3d(name, paper_3d_coarse):
+    """Under the lattice turn allowance a 45 deg turn on paper_3d weighs as much as ~1.4 km of flight: a guide
+    blind to turns leads the ants round the cones by a zigzag (1.05-1.2 x the optimum before ``state_togo``)."""
+    problem = paper_3d_coarse
+    optimum = LatticeSearch().plan(problem).cost.objective
+    costs = [make_planner(name).plan(problem, seed=s).cost.objective for s in range(3)]
+    assert np.median(costs) <= (1.0 + ACA_TOLERANCE) * optimum
+
+
+@pytest.mark.parametrize("make", [lambda: Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0),
+                                  _attack_2d, _small_3d], ids=["paper_2d", "attack_course", "small_3d"])
+def test_state_cost_to_go_is_the_exact_optimum_at_full_turn_weight(make):
+    """At ``turn_gain = 1`` the (node, heading) cost-to-go from the start is what LatticeSearch minimises."""
+    problem = make()
+    graph = ColonyGraph.of(problem)
+    exact = LatticeSearch().plan(problem)
+    assert exact.extra["exact"]
+    start = graph.state_togo(problem, 1.0)[problem.lattice.start, 0] + problem.objective_offset
+    assert start == pytest.approx(exact.extra["search_objective"], rel=1e-9, abs=1e-9)
+    blind = graph.state_togo(problem, 0.0)
+    np.testing.assert_array_equal(blind[:-1, 0], graph.togo)
+    assert np.all(graph.state_togo(problem, 0.5)[:-1].min(1) >= graph.togo - 1e-12)
+
+
+@pytest.mark.parametrize("turn_gain", [0.5, 3.0])
+def test_branch_and_bound_never_cuts_a_walk_that_could_still_win(paper_2d, turn_gain):
+    """The bound is a true lower bound: a walk that ends at objective J survives any bound >= J."""
+    planner = AntColony(turn_gain=turn_gain)
+    graph = ColonyGraph.of(paper_2d)
+    model = step_model(paper_2d, planner.distance, planner.turn_gain)
+    steps = int(4 * graph.hops[paper_2d.lattice.start])
+    free = walk(graph, paper_2d, np.ones(paper_2d.lattice.n_nodes + 1), model, None, planner, np.random.default_rng(2), steps)
+    bound = float(np.median(free.score[free.arrived]))
+    cut = walk(graph, paper_2d, np.ones(paper_2d.lattice.n_nodes + 1), model, None, planner, np.random.default_rng(2), steps, bound)
+    keep = free.arrived & (free.score <= bound)
+    assert keep.sum() >= 3
+    np.testing.assert_array_equal(cut.arrived[keep], True)
+    np.testing.assert_array_equal(cut.score[keep], free.score[keep])
+
+
+def test_too_large_a_state_graph_falls_back_to_the_heading_blind_guide(monkeypatch, optimum):
+    import skyroute.core.planners._colony as colony
+
+    monkeypatch.setattr(colony, "_STATE_MAX", 10)
+    problem = Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0)  # fresh caches
+    assert ColonyGraph.of(problem).state_togo(problem, 1.0) is None
+    plan = AntColony().plan(problem, termination=BUDGET, seed=0)
+    assert plan.status is Status.SUCCESS and plan.extra["guide"] == "node"
+    assert plan.cost.objective >= optimum - 1e-9
+    assert AntColony().plan(Problem.build(problem.scenario, resolution=1.0), termination=BUDGET, seed=0).extra["guide"] == "node"
+    monkeypatch.undo()
+    assert AntColony().plan(Problem.build(problem.scenario, resolution=1.0), termination=BUDGET, seed=0).extra["guide"] == "state"
+
+
+@pytest.mark.parametrize("turn_gain", [0.0, 0.5, 1.0])
+def test_geodesic_step_is_a_non_negative_reduced_cost(paper_2d, turn_gain):
+    """``1/eta = 1 + x / r`` with ``x >= 0``, and every reachable state has a move with ``x = 0``."""
+    graph = ColonyGraph.of(paper_2d)
+    model = step_model(paper_2d, "geodesic", turn_gain)
+    table = step_weights(graph, model, 1.0).reshape(graph.nbr.shape[0], graph.turn.shape[0], -1)
+    togo = model.togo.reshape(table.shape[:2])
+    live = np.isfinite(togo[:-1]) & (np.arange(paper_2d.lattice.n_nodes) != paper_2d.lattice.goal)[:, None]
+    inv = table[:-1][live]
+    assert np.all(inv[np.isfinite(inv)] >= 1.0 - 1e-9)
+    np.testing.assert_allclose(inv.min(1), 1.0, atol=1e-9)
+
+
 # ---- ACA's heuristic ---------------------------------------------------------------------------
 
 def test_aca_heuristic_adds_a_non_negative_field_term_that_fades(paper_2d):
-    eta = base_eta(paper_2d, "geodesic")
     aca = AntColonyPotentialField()
     early, late = aca.heuristic(paper_2d, 0, 50), aca.heuristic(paper_2d, 49, 50)
-    assert np.all(early >= eta - 1e-15) and np.all(late >= eta - 1e-15)
+    assert early.shape == late.shape == paper_2d.lattice.mask.shape
+    assert np.all(early >= 1.0) and np.all(late >= 1.0)  # a factor on the engine's eta
     assert np.all(early >= late - 1e-15) and np.any(early > late)
     # a_eff never drops below 0.2: the field still acts in the last iteration.
-    assert np.any(late > eta)
-    np.testing.assert_array_equal(AntColonyPotentialField(lam=0.0).heuristic(paper_2d, 0, 50), eta)
+    assert np.any(late > 1.0)
+    np.testing.assert_array_equal(AntColonyPotentialField(lam=0.0).heuristic(paper_2d, 0, 50), 1.0)
+    assert AntColony().heuristic(paper_2d, 0, 50) is None  # ACO: the engine's eta as it is
 
 
 def test_aca_field_is_cached_on_the_problem(paper_2d):

@@ -2,33 +2,58 @@
 
 One colony, two strategy hooks. Ants walk the lattice from start to goal choosing the next node with
 probability ``tau_j^alpha * eta_ij^beta`` over the unvisited, usable neighbours (Eq. 15); pheromone
-``tau`` lives on nodes. ``heuristic`` gives ``eta`` and is what ACO and ACA differ by; ``update_pheromone``
-is the global-update policy (ACS form on the iteration-best and global-best paths, Eq. 17).
+``tau`` lives on nodes. The engine's ``eta`` (:func:`step_model`) knows distance or cost-to-go and the
+ant's heading; ``heuristic`` is the strategy's factor on it and is what ACO (none) and ACA (the potential
+field) differ by; ``update_pheromone`` is the global-update policy (ACS form on the iteration-best and
+global-best paths, Eq. 17).
 
 Engineering choices (formulas.md §3 leaves them open; DESIGN.md "Global planners"):
 
 * All ants advance together: each step is a few dozen numpy operations on ``(n_ants, k)`` arrays, and
   the next nodes of all ants are drawn at once by an exponential race (``argmin E / w`` with
-  ``E ~ Exp(1)``, which picks each slot with probability ``w / sum(w)``). Ants that arrive or get stuck
-  (no unvisited usable neighbour: dropped, never backtracked) keep stepping with ``live = False``, which
-  is cheaper than compacting arrays. On small lattices ``(1/eta + turn)^beta`` and the score increment
-  are tabulated per (node, previous heading, slot), so a step's desirability is one lookup.
+  ``E ~ Exp(1)``, which picks each slot with probability ``w / sum(w)``; drawn 16 steps at a time).
+  Ants that arrive or get stuck (no unvisited usable neighbour: dropped, never backtracked) keep
+  stepping with ``live = False``, which is cheaper than compacting arrays. On small lattices the step
+  model's ``(1/eta)^beta`` and the score increment are tabulated per (node, previous heading, slot) once
+  per problem; the strategy's factor and the pheromone, both per (node, slot), are applied to the table
+  by one broadcast product per iteration, so a step's desirability is one lookup.
 * Ants are scored while they walk, from ``Problem.edge_objective`` plus the exact turn objective of
   every heading change and the terminal objective of the final course: the same number
   ``CostModel.evaluate(path).objective`` gives, before the clipping of saturated terms (the quantity
   ``LatticeSearch`` minimises too). The plan's cost is re-evaluated with ``CostModel.evaluate``.
 * ``distance="euclidean"`` is Paper A's ``eta_j = r / d(j, G)`` (Eq. 18, made dimensionless by the
-  lattice resolution ``r``). ``"geodesic"`` (default) measures a move by its reduced cost against the
-  lattice cost-to-go ``h`` (a reverse Dijkstra from the goal over ``edge_objective``, once per problem):
-  ``eta_ij = r / (r + x_ij)``, ``x_ij`` the metres of equivalent flight the move wastes over the
-  cheapest continuation. ``1/d`` barely separates neighbours far from the goal (their distances differ
-  by one step in thirty), which is the weakness Paper A's field term patches; the reduced cost separates
-  them everywhere and knows about walls and costly zones. See :func:`base_eta`.
-* ``turn_gain`` makes the step aware of the heading change it would make: the move's turn objective,
-  converted to metres at the world's objective per metre ``c``, is added to the distance in ``eta``,
-  ``1/eta <- 1/eta + turn_gain * t / (c r)``. 0 gives Paper A's heading-blind rule. Turns are a large
-  part of Paper A's cost (a 45 deg turn weighs as much as about 7 m of extra flight on paper_2d), and
-  heading-blind ants spend their iterations unlearning zigzags.
+  lattice resolution ``r``), with the move's own turn objective added as ``turn_gain * t / (c r)``
+  (``c`` the world's objective per metre; 0 is Paper A's heading-blind rule). ``"geodesic"``
+  (default) measures a move by its reduced cost against a lattice cost-to-go: ``eta = r / (r + x)``,
+  ``x`` the metres of equivalent flight the move wastes over the cheapest continuation, where the
+  cost-to-go is over (node, heading) states and counts turns and the attack course at ``turn_gain``
+  (:meth:`ColonyGraph.state_togo`, one reverse Dijkstra per problem, 0.1-0.8 s on the default 3D
+  lattices). ``1/d`` barely separates neighbours far from the goal (their distances differ by one step
+  in thirty), which is the weakness Paper A's field term patches; the reduced cost separates them
+  everywhere and knows about walls, costly zones and turns.
+* ``turn_gain = 1`` (default) makes that cost-to-go the exact lattice optimum from every state, so
+  ``x = 0`` exactly on optimal continuations. Why the turns must be in the cost-to-go and not only in
+  the step: under ``Problem.build``'s lattice turn allowance (violations from 45 deg) a turn costs only
+  its turn term, yet that is a lot of flight: one 45 deg turn weighs ~5 m on paper_2d (5 steps of its
+  1 m lattice) and ~1.4 km on paper_3d (5.5 steps at 250 m, whose optimum is 27 steps long and 29%
+  turns). A heading-blind cost-to-go then points the ants at a different route (on paper_3d, round
+  the cones by an 8-turn zigzag instead of over them with 2),
+  and no one-step turn charge undoes that: with the former rule (heading-blind cost-to-go plus
+  ``turn_gain * t`` in the step), turn_gain 0.15 / 0.3 / 0.6 gave random-3D medians of 1.16 / 1.36 /
+  2.0 x the optimum (paper_3d 1.42 / 1.22 / 1.64), and 1 or more left ants running straight into dead
+  ends (climb violations); beta 2 / 6 / 8 gave 3.0 / 1.14 / 1.14. Sweep of the (node, heading)
+  cost-to-go (30 ants x 50 iterations, 3 seeds; paper_2d + 20 random 2D worlds, paper_3d + 5 random
+  3D worlds): turn_gain 0.15 / 0.5 / 0.75 / 1 / 1.5 / 3 gave random-3D medians 1.136 / 1.083 / 1.000
+  / 1.000 / 1.000 / 1.000 (paper_3d 1.084 / 1.016 / 1.000 / 1.000 / 1.014 / 1.014) and random-2D
+  worst worlds 2.25 / 1.00 / 1.00 / 1.00 / 1.00 / 1.07; only 1 is at the optimum everywhere (with 10
+  seeds: 93% of the 3D runs exactly optimal at beta 4, worst 1.006). What this means: with the
+  default heuristic the colony's first iteration usually already holds the lattice optimum (median
+  iterations to converge 1-3); pheromone, ``beta`` and ACA's field change little (ACA ``lam`` 0.25-2
+  and ``beta`` 4-8 all gave 1.000). The colony machinery does its work with ``turn_gain < 1`` or the
+  euclidean heuristic (the benchmark's Paper-A table). ``beta = 4`` is kept (Paper A's value).
+* Very fine lattices: when the (node, heading) graph would exceed ``_STATE_MAX`` transitions, the
+  geodesic heuristic falls back to the heading-blind cost-to-go with the former one-step turn charge
+  (``min(turn_gain, 0.15)``); ``plan.extra["guide"]`` says which was used.
 * Pheromone is dimensionless: a path of objective ``J`` deposits ``Q * J_ref / J`` (Paper A's ``Q/J``
   with ``J`` relative to ``J_ref``, the best objective of the first iteration that reached the goal), so
   ``rho``, ``Q``, ``tau0``, ``tau_min``, ``tau_max`` mean the same on a world whose objective is 0.09 and
@@ -36,10 +61,10 @@ Engineering choices (formulas.md §3 leaves them open; DESIGN.md "Global planner
   (MAX-MIN bounds, Stützle & Hoos 2000, against stagnation).
 * ACS local update (Eq. 16) once per ant and node it passed, after the iteration's walks (the ants
   move simultaneously, so "as it passes" would only change which of them see it).
-* Branch and bound: once a best path exists, a walk whose objective so far plus the cost-to-go lower
-  bound exceeds it is abandoned (checked every second step): it cannot become the best path (at most a
-  worse iteration-best). This keeps an iteration as long as its best walk, not its worst; the
-  history's mean is over the ants that arrived.
+* Branch and bound: once a best path exists, a walk whose objective so far plus the lower bound on the
+  rest from its (node, heading) state exceeds it is abandoned (checked every second step): it cannot
+  become the best path (at most a worse iteration-best). This keeps an iteration as long as its best
+  walk, not its worst; the history's mean is over the ants that arrived.
 * MAX-MIN trail reinitialisation: after ``restart_after`` iterations without improvement ``tau`` is
   reset to ``tau0`` (the best path is kept), so a colony that has locked onto one route explores again.
 * Nodes from which the goal cannot be reached are never entered; a walk is capped at
@@ -65,6 +90,9 @@ from .base import Param, Planner
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost edges as edges
 _TABLE_MAX = 2_000_000  # largest (node, previous heading, slot) table the walk tabulates (entries)
+_RACE_CHUNK = 16  # steps of exponential draws made at once
+_STATE_MAX = 12_000_000  # largest (node, heading) transition graph the geodesic cost-to-go searches (~0.5 GB)
+_BLIND_TURN_GAIN = 0.15  # one-step turn charge when the cost-to-go is heading-blind (the former default)
 _HEADING_DECIMALS = 9  # headings (rad) equal to this many decimals share one turn-table entry
 
 COLONY_PARAMS: dict[str, Param] = {
@@ -77,7 +105,7 @@ COLONY_PARAMS: dict[str, Param] = {
     "tau0": Param(float, 0.0, None, 1.0, closed="neither", doc="initial pheromone and local-update target"),
     "tau_min": Param(float, 0.0, None, 0.05, closed="neither", doc="lower pheromone bound"),
     "tau_max": Param(float, 0.0, None, 4.0, closed="neither", doc="upper pheromone bound"),
-    "turn_gain": Param(float, 0.0, 100.0, 0.15, doc="weight of the move's own turn cost in the step (0: heading-blind)"),
+    "turn_gain": Param(float, 0.0, 100.0, 1.0, doc="weight of heading costs (turns, attack course) in eta (0: heading-blind; 1: exact)"),
     "distance": Param(str, default="geodesic", doc="distance in eta: euclidean (Paper A) or geodesic (lattice cost-to-go)"),
     "max_steps_factor": Param(float, 1.0, 1000.0, 4.0, doc="walk cap, times the fewest lattice steps start-goal"),
     "max_iterations": Param(int, 0, None, 50, doc="iterations when no Termination is given (K of ACA)"),
@@ -142,6 +170,52 @@ class ColonyGraph:
             gain = self.edge[:, None, :] + self.turn[:, self.heading].transpose(1, 0, 2)
             self._cache["lookup"] = (nbr3.ravel(), next_row.ravel(), gain.ravel())
         return self._cache["lookup"]
+
+    def state_togo(self, problem: Problem, turn_weight: float) -> np.ndarray | None:
+        """Cost-to-go of every (node, heading) state, (n+1, H), with heading costs weighted by ``turn_weight``.
+
+        State ``(i, h)``: the ant is at node ``i`` having arrived along an edge of heading class ``h``
+        (0: none yet, or vertical). Its cost-to-go is the cheapest ``edge objective + turn_weight *
+        (turn objective)`` of the rest of a walk, the terminal objective counted at ``turn_weight`` too;
+        at ``turn_weight = 1`` it is the exact lattice optimum from that state (what ``LatticeSearch``
+        computes, on heading classes instead of incoming edges), at 0 the heading-blind ``togo``. One
+        reverse Dijkstra over the states that can occur (classes of the edges entering each node, and
+        the start with no heading); the sink row and the others are inf. Cached per weight. None when
+        the state graph would have more than ``_STATE_MAX`` transitions (a very fine lattice).
+        """
+        key = ("state_togo", float(turn_weight))
+        if key in self._cache:
+            return self._cache[key]
+        n1, k = self.nbr.shape
+        n = n1 - 1
+        H = self.turn.shape[0]
+        lat = problem.lattice
+        if turn_weight == 0.0:
+            out = np.repeat(np.append(self.togo, np.inf)[:, None], H, 1)
+        else:
+            usable = self.nbr[:n] < n
+            src, slot = np.nonzero(usable)
+            states = np.unique(np.append(self.nbr[src, slot] * H + self.heading[src, slot], lat.start * H))
+            states = states[states // H != lat.goal]  # a walk ends at its first arrival
+            if int(usable.sum(1).take(states // H).sum()) > _STATE_MAX:
+                self._cache[key] = None
+                return None
+            s_idx, s_slot = np.nonzero(usable.take(states // H, 0))
+            frm = states.take(s_idx)
+            flat = frm // H * k + s_slot
+            hs = self.heading.take(flat)
+            to = self.nbr.take(flat) * H + hs
+            w = self.edge.take(flat) + turn_weight * self.turn.take(frm % H * H + hs) + _TINY
+            virtual = n1 * H  # the goal states lead to one virtual node through their terminal objective
+            goal_states = lat.goal * H + np.arange(H)
+            rev = csr_matrix((np.concatenate([w, turn_weight * self.terminal + _TINY]),
+                              (np.concatenate([to, np.full(H, virtual)]), np.concatenate([frm, goal_states]))),
+                             shape=(virtual + 1, virtual + 1))
+            out = dijkstra(rev, directed=True, indices=virtual)[:virtual].reshape(n1, H)
+            out[n] = np.inf
+        out.setflags(write=False)
+        self._cache[key] = out
+        return out
 
     @classmethod
     def _build(cls, problem: Problem) -> ColonyGraph:
@@ -209,7 +283,7 @@ class ColonyPlanner(Planner):
     first arrival), ``history_mean`` the mean objective of the ants that arrived (NaN if none), both
     the additive objective the search minimises (``CostModel.evaluate(path).objective`` unless a term
     saturates; the plan's ``cost`` is the evaluated one). ``extra`` holds ``search_objective``, the
-    lattice ``nodes``, ``max_steps`` and ``arrivals_last``. ``seed=None`` draws a seed and records it.
+    lattice ``nodes``, ``max_steps``, ``arrivals_last``, ``restarts`` and ``guide`` (see :class:`StepModel`). ``seed=None`` draws a seed and records it.
     """
 
     PARAMS: ClassVar[dict[str, Param]] = COLONY_PARAMS
@@ -228,14 +302,14 @@ class ColonyPlanner(Planner):
 
     # ---- strategy hooks ---------------------------------------------------------------------
 
-    def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray:
-        """Desirability ``eta``: (n,) per node entered, or (n, k) per (node, slot); dimensionless.
+    def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray | None:
+        """The strategy's factor on the engine's ``eta``: (n,) per node entered, (n, k) per (node, slot), or None (1).
 
-        The default is :func:`base_eta` for ``self.distance`` (Paper A's Eq. 18 for ``"euclidean"``).
-        ``iteration`` is 0-based and ``K`` the iteration budget. Return the same array object when
-        nothing changed: the engine then reuses its inverse.
+        The engine's ``eta`` (:func:`step_model`) already knows distance or cost-to-go and headings;
+        this hook shapes it (ACA: the potential field). ``iteration`` is 0-based and ``K`` the
+        iteration budget. Return the same object when nothing changed: the engine then reuses its tables.
         """
-        return base_eta(problem, self.distance)
+        return None
 
     def update_pheromone(self, tau: np.ndarray, best_iter: np.ndarray, j_iter: float,
                          best_global: np.ndarray, j_global: float, j_ref: float) -> None:
@@ -282,17 +356,16 @@ class ColonyPlanner(Planner):
         best_nodes, best_j, j_ref = None, math.inf, None
         iteration = stall = 0
         arrivals_last = since = restarts = 0
-        eta = inv_eta = weights = None
+        model = step_model(problem, self.distance, self.turn_gain)
+        weights = step_weights(graph, model, self.beta)  # None on large lattices: computed per step
+        factor = inv_factor = None
+        first = True
         while not term.done(iteration, stall):
-            new_eta = self.heuristic(problem, iteration, K)
-            if new_eta is not eta:  # a static heuristic is inverted and tabulated once
-                eta, inv_eta = new_eta, inverse_eta(graph, new_eta)
-                # A heuristic that changes every iteration (ACA's) pays for its table each time: worth
-                # it only when the table is small next to the work of the steps it saves.
-                rows = graph.nbr.shape[0] * graph.turn.shape[0]
-                tabulate = iteration == 0 or rows <= 2 * max_steps * self.n_ants
-                weights = step_weights(graph, inv_eta, self, lat.resolution) if tabulate else None
-            walks = walk(graph, problem, tau, inv_eta, self, rng, max_steps, best_j, weights)
+            new_factor = self.heuristic(problem, iteration, K)
+            if first or new_factor is not factor:  # a static factor is inverted once
+                first = False
+                factor, inv_factor = new_factor, inverse_eta(graph, new_factor)
+            walks = walk(graph, problem, tau, model, inv_factor, self, rng, max_steps, best_j, weights)
             iteration += 1
             arrived = np.flatnonzero(walks.arrived)
             arrivals_last = int(arrived.size)
@@ -315,7 +388,8 @@ class ColonyPlanner(Planner):
                 tau[:] = self.tau0  # MMAS trail reinitialisation: the colony has stagnated; the best path is kept
                 since = 0
                 restarts += 1
-        stats = {"arrivals_last": arrivals_last, "restarts": restarts, "max_steps": max_steps, "distance": self.distance}
+        stats = {"arrivals_last": arrivals_last, "restarts": restarts, "max_steps": max_steps, "distance": self.distance,
+                 "guide": model.guide}
         if best_nodes is None:
             status = Status.TIMEOUT if term.timed_out() else Status.NO_PATH
             return self._result(problem, status, empty, t0, seed, hist_best, hist_mean, iteration,
@@ -338,37 +412,79 @@ class ColonyPlanner(Planner):
                     wall_time_s=time.perf_counter() - t0, message=message, extra=extra, problem=problem)
 
 
-def base_eta(problem: Problem, kind: str) -> np.ndarray:
-    """Dimensionless move desirability before pheromone and turns: (n,) or (n, k); 0 where the goal is unreachable.
+@dataclass(frozen=True, eq=False)
+class StepModel:
+    """The heading-aware part of the step rule, fixed per problem, distance and ``turn_gain``.
 
-    ``kind="euclidean"``: Paper A's Eq. 18, ``eta_j = r / d(j, G)`` (n,), ``d`` the straight-line
-    distance floored at ``r / 2`` so the goal's own ``eta`` is finite. ``"geodesic"``: per (node,
-    slot), ``eta_ij = r / (r + x_ij)`` with ``x_ij = (e_ij + h_j - h_i) / c`` the move's reduced
-    cost in metres: ``e_ij`` its edge objective, ``h`` the lattice cost-to-go, ``c`` the objective per
-    metre. A move on a cheapest route has ``x = 0`` and ``eta = 1``; one that wastes a lattice step's
-    worth of cost has ``eta = 1/2``. Unlike ``1/d``, this separates good from bad moves as sharply far
-    from the goal as near it, and it sees walls and costly zones.
+    ``1/eta(i, h, s) = move[i, s] + turn[h, heading[i, s]] - offset[i, h]`` for an ant at node ``i``
+    that arrived with heading class ``h`` and considers slot ``s`` (inf where the slot is absent or
+    leads where the goal cannot be reached); the strategy's factor then divides ``eta``.
+    ``togo`` (flat ``(n+1) * H``) is the lower bound on the rest of a walk from each state that
+    branch and bound uses (the cost-to-go at ``min(turn_gain, 1)``: heading costs over-weighted would
+    overestimate).
     """
-    key = ("colony_eta", kind)
-    eta = problem._memo.get(key)
-    if eta is None:
+
+    move: np.ndarray  # (n+1, k)
+    offset: np.ndarray  # (n+1, H)
+    turn: np.ndarray  # (H, H), turn objective in units of 1/eta, times turn_gain
+    togo: np.ndarray  # ((n+1) * H,) objective units
+    guide: str  # "distance" (euclidean), "state" ((node, heading) cost-to-go) or "node" (heading-blind fallback)
+    _cache: dict = field(default_factory=dict, repr=False)
+
+
+def step_model(problem: Problem, kind: str, turn_gain: float) -> StepModel:
+    """The engine's desirability before the strategy's factor (cached on the problem); see the module notes.
+
+    ``kind="euclidean"``: Paper A's Eq. 18, ``1/eta = d(j, G) / r`` (``d`` floored at ``r / 2``), plus
+    the move's own turn objective in lattice steps of flight, times ``turn_gain``. ``"geodesic"``:
+    ``eta = r / (r + x)`` with ``x = (e_ij + g t_ij + H_g(j, h_ij) - H_g(i, h)) / c`` the move's reduced
+    cost in metres against the (node, heading) cost-to-go ``H_g`` with heading costs weighted by
+    ``g = turn_gain`` (:meth:`ColonyGraph.state_togo`): ``e`` the edge objective, ``t`` the turn
+    objective of the move, ``c`` the objective per metre. A move on a cheapest continuation has
+    ``x = 0`` and ``eta = 1``; one that wastes a lattice step's worth of cost has ``eta = 1/2``.
+    """
+    key = ("colony_step", kind, float(turn_gain))
+    model = problem._memo.get(key)
+    if model is None:
         g = ColonyGraph.of(problem)
         r = problem.lattice.resolution
-        n = problem.lattice.n_nodes
-        if kind == "euclidean":
-            eta = np.where(np.isfinite(g.hops), r / np.maximum(g.dist, 0.5 * r), 0.0)
-        else:
-            togo = np.append(g.togo, np.inf)
-            with np.errstate(invalid="ignore"):
-                reduced = (g.edge[:n] + togo[g.nbr[:n]] - g.togo[:, None]) / g.per_metre
-                eta = np.where(np.isfinite(reduced) & problem.lattice.mask, r / (r + np.maximum(reduced, 0.0)), 0.0)
-        eta.setflags(write=False)
-        problem._memo[key] = eta
-    return eta
+        n1, k = g.nbr.shape
+        n = n1 - 1
+        H = g.turn.shape[0]
+        scale = 1.0 / (g.per_metre * r)  # objective -> lattice steps of straight flight
+        turn = g.turn * (turn_gain * scale)
+        absent = g.nbr == n
+        with np.errstate(invalid="ignore"):
+            if kind == "euclidean":
+                dist = np.append(np.where(np.isfinite(g.hops), np.maximum(g.dist, 0.5 * r) / r, np.inf), np.inf)
+                move = dist[g.nbr]
+                offset = np.zeros((n1, H))
+                togo = np.repeat(np.append(g.togo, np.inf), H)
+                guide = "distance"
+            else:
+                sg = g.state_togo(problem, turn_gain)
+                guide = "state" if turn_gain > 0 else "node"
+                if sg is None:  # too fine a lattice for the state search: heading-blind cost-to-go
+                    guide = "node"
+                    sg = g.state_togo(problem, 0.0)
+                    turn = g.turn * (min(turn_gain, _BLIND_TURN_GAIN) * scale)
+                move = 1.0 + (g.edge + sg[g.nbr, g.heading]) * scale
+                offset = np.where(np.isfinite(sg), sg * scale, 0.0)
+                if turn_gain > 1.0:  # heading costs over-weighted: no longer a lower bound for pruning
+                    exact = g.state_togo(problem, 1.0)
+                    sg = exact if exact is not None else g.state_togo(problem, 0.0)
+                togo = sg.ravel()
+        move[absent | ~np.isfinite(move)] = np.inf
+        for a in (move, offset, turn, togo):
+            a.setflags(write=False)
+        model = problem._memo[key] = StepModel(move, offset, turn, togo, guide)
+    return model
 
 
-def inverse_eta(graph: ColonyGraph, eta: np.ndarray) -> np.ndarray:
-    """``1 / eta`` per (node, slot), (n+1, k), inf where a slot is absent or ``eta`` is 0."""
+def inverse_eta(graph: ColonyGraph, eta: np.ndarray | None) -> np.ndarray | None:
+    """``1 / eta`` per (node, slot), (n+1, k), inf where a slot is absent or ``eta`` is 0; None for None."""
+    if eta is None:
+        return None
     n = graph.nbr.shape[0] - 1
     if eta.ndim == 1:
         per_slot = np.append(eta, 0.0)[graph.nbr]
@@ -379,26 +495,24 @@ def inverse_eta(graph: ColonyGraph, eta: np.ndarray) -> np.ndarray:
     return np.divide(1.0, per_slot, out=np.full(per_slot.shape, np.inf), where=per_slot > 0)
 
 
-def _turn_units(graph: ColonyGraph, params: ColonyPlanner, resolution: float) -> np.ndarray:
-    """The turn table in units of ``1/eta`` (lattice steps of equivalent flight), times ``turn_gain``."""
-    return graph.turn * (params.turn_gain / (graph.per_metre * resolution))
+def step_weights(graph: ColonyGraph, model: StepModel, beta: float) -> np.ndarray | None:
+    """``(1/eta)^beta`` of the step model per (node, previous heading, slot), (n+1, H, k), built once per
+    model and ``beta``; None when the table would be too big (the walk then computes it per step).
 
-
-def step_weights(graph: ColonyGraph, inv_eta: np.ndarray, params: ColonyPlanner, resolution: float) -> np.ndarray | None:
-    """``(1/eta + turn)^beta`` per (node, previous heading, slot), flat; None when the table would be too big.
-
-    The turn term is the move's turn objective converted to metres of flight at the world's objective
-    per metre and then to units of ``1/eta = d / r``, times ``turn_gain``.
+    The strategy's factor and the pheromone are per (node, slot), so the walk applies them to this
+    table with one broadcast product per iteration (``(a b)^beta = a^beta b^beta``).
     """
     n1, k = graph.nbr.shape
     H = graph.turn.shape[0]
     if n1 * H * k > _TABLE_MAX:
         return None
-    key = ("turn_by_prev", params.turn_gain, resolution)
-    if key not in graph._cache:  # (n+1, H, k): constant per problem, while eta may change every iteration
-        graph._cache[key] = _turn_units(graph, params, resolution)[:, graph.heading].transpose(1, 0, 2).copy()
-    x = inv_eta[:, None, :] + graph._cache[key]
-    return _power(x, params.beta).ravel()
+    key = ("weights", beta)
+    if key not in model._cache:
+        x = model.move[:, None, :] + model.turn[:, graph.heading].transpose(1, 0, 2) - model.offset[:, :, None]
+        x = _power(x, beta)
+        x.setflags(write=False)
+        model._cache[key] = x
+    return model._cache[key]
 
 
 def _power(x: np.ndarray, beta: float) -> np.ndarray:
@@ -411,16 +525,18 @@ def _power(x: np.ndarray, beta: float) -> np.ndarray:
     return np.power(x, beta, out=x)
 
 
-def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndarray, params: ColonyPlanner,
-         rng: np.random.Generator, max_steps: int, bound: float = math.inf,
+def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel, inv_factor: np.ndarray | None,
+         params: ColonyPlanner, rng: np.random.Generator, max_steps: int, bound: float = math.inf,
          weights: np.ndarray | None = None) -> Walks:
     """One iteration's walks, all ants advancing together, then the ACS local update of ``tau``.
 
-    ``tau`` is (n+1,) with the sink last; ``inv_eta`` from :func:`inverse_eta`; ``weights`` from
-    :func:`step_weights` (the same numbers, tabulated; None computes them per step). The draw is an
+    ``tau`` is (n+1,) with the sink last; ``model`` from :func:`step_model`; ``inv_factor`` the
+    inverse of the strategy's factor from :func:`inverse_eta` (None: 1); ``weights`` from
+    :func:`step_weights` (the same numbers before the factor and pheromone, tabulated; None computes
+    them per step). The draw is an
     exponential race, ``argmin E_s / w_s`` with ``E_s ~ Exp(1)``, which picks slot ``s`` with
     probability ``w_s / sum(w)`` in two array operations. Every second step, a walk is abandoned when
-    its objective so far plus the cost-to-go lower bound exceeds ``bound`` (it cannot become the best).
+    its objective so far plus the state's cost-to-go lower bound exceeds ``bound`` (it cannot become the best).
     """
     lat = problem.lattice
     n, k = lat.mask.shape
@@ -434,17 +550,21 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndar
         # Tables per (node, previous heading, slot): a step is one lookup for its weights, one for the
         # next node, one for the next table row and one for its score increment.
         nbr3, next_row, gain = graph.lookup()
-        inv_w = weights / tau_w.take(nbr3) if params.alpha != 0.0 else weights
+        per_slot = 1.0 / tau_w.take(graph.nbr)  # (n+1, k): the factor and the pheromone of each move
+        if inv_factor is not None:
+            per_slot *= _power(inv_factor.copy(), beta)
+        inv_w = (weights * per_slot[:, None, :]).ravel()
     else:
-        turn_w = _turn_units(graph, params, lat.resolution).ravel()
+        move, offset, turn_w = model.move, model.offset.ravel(), model.turn.ravel()
         nbr_f, head_f, edge_f, turn_f = graph.nbr.ravel(), graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
-    togo = np.append(graph.togo, np.inf)
+    togo = model.togo
     prune = math.isfinite(bound)
     slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else math.inf
     terminal = graph.terminal
     track_course = bool(np.any(terminal != 0.0))
 
     ar = np.arange(A)
+    ar_k = ar * k
     slots = np.arange(k)
     row0_flat = ar * (n + 1)
     row0 = row0_flat[:, None]
@@ -461,22 +581,27 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndar
     paths = np.full((A, max_steps + 1), -1, np.int64)
     paths[:, 0] = lat.start
     length = np.ones(A, np.int64)
-    race = np.maximum(rng.standard_exponential((max_steps, A, k)), 1e-300)  # > 0: no 0 * inf
+    race = None  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
     # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
     # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for step in range(max_steps):
+            if step % _RACE_CHUNK == 0:
+                race = np.maximum(rng.standard_exponential((_RACE_CHUNK, A, k)), 1e-300)  # > 0: no 0 * inf
             nb = graph.nbr.take(cur, 0)
             if weights is not None:
                 cost = inv_w.take(row[:, None] + slots)
             else:
-                cost = inv_eta.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
+                cost = move.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
+                cost -= offset.take(cur * H + prev_h)[:, None]
+                if inv_factor is not None:
+                    cost *= inv_factor.take(cur, 0)
                 cost = _power(cost, beta)
                 cost /= tau_w.take(nb)
-            cost *= race[step]
+            cost *= race[step % _RACE_CHUNK]
             cost += blocked.take(row0 + nb)
             slot = cost.argmin(1)
-            live &= cost.min(1) < inf  # a dead end: no unvisited usable neighbour
+            live &= cost.take(ar_k + slot) < inf  # a dead end: no unvisited usable neighbour
             if weights is not None:
                 pick = row + slot
                 nxt = nbr3.take(pick)
@@ -496,15 +621,15 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, inv_eta: np.ndar
             paths[:, step + 1] = nxt
             length += live
             if prune and step & 1:
-                live &= score + togo.take(nxt) <= slack
+                live &= score + togo.take(row // k if weights is not None else nxt * H + prev_h) <= slack
             done = live & (nxt == goal)
-            if done.any():
+            if np.count_nonzero(done):
                 final[done] = score[done] + terminal.take(last_h[done])
                 arrived |= done
                 live &= ~done
-                if not live.any():
+                if not np.count_nonzero(live):
                     break
-            elif not live.any():
+            elif not np.count_nonzero(live):
                 break
             cur = nxt
     # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.

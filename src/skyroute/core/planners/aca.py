@@ -6,7 +6,7 @@ import numpy as np
 
 from ..geometry import sdf_gradient
 from ..problem import Problem
-from ._colony import COLONY_PARAMS, ColonyGraph, ColonyPlanner, base_eta
+from ._colony import COLONY_PARAMS, ColonyGraph, ColonyPlanner
 from .base import Param, register
 
 _A_FLOOR = 0.2  # Paper A: the control factor never drops below 0.2, so the field stays active
@@ -30,13 +30,17 @@ class AntColonyPotentialField(ColonyPlanner):
     Scales (formulas.md §3.8 leaves them open): distances in the field are in lattice steps (``d0`` and
     ``d_th`` too), ``|F|`` is divided by the attraction at the start, ``k_a * d(S, G)`` (so it is about 1
     there), and the field term is measured in units of the move's own ``eta``:
-    ``eta* = eta * (1 + a_eff * lambda * |F| * max(cos theta, 0))``. That keeps the two terms
-    comparable whatever ``eta`` is (``r / d`` or the reduced-cost form): with ``lambda = 1`` a move
-    straight along the field at the start is twice as desirable as by distance alone, and ``k_a`` and
-    ``k_r`` set the balance of attraction and repulsion. The default ``lambda = 0.25`` won most often
-    against ACO over twenty seeded random worlds (ten seeds each; 0.5, 1 and 2 pulled too hard toward
-    the straight line where the cheapest route detours). The field is computed once per lattice and
-    cached on the problem.
+    ``eta* = eta * (1 + a_eff * lambda * |F| * max(cos theta, 0))``, ``eta`` the engine's (heading-aware)
+    desirability; :meth:`heuristic` returns the factor in brackets. That keeps the two terms comparable
+    whatever ``eta`` is (``r / d`` or the reduced-cost form): with ``lambda = 1`` a move straight along
+    the field at the start is twice as desirable as by ``eta`` alone, and ``k_a`` and ``k_r`` set the
+    balance of attraction and repulsion. The default ``lambda = 0.25`` won most often against ACO over
+    twenty seeded random worlds with the former, turn-blind geodesic guide (ten seeds each; 0.5, 1 and 2
+    pulled too hard toward the straight line where the cheapest route detours). With the engine's
+    default (node, heading) cost-to-go the guide is exact and the field is neutral: ``lambda`` 0.25, 1
+    and 2 and ``D_factor`` 1 and 3 all gave the optimum on paper_2d, paper_3d and the random suites
+    (3 seeds), so 0.25 is kept; the field matters with the euclidean heuristic (the benchmark's Paper-A
+    table, ``lambda = 1``). The field is computed once per lattice and cached on the problem.
     """
 
     name = "aca"
@@ -51,14 +55,10 @@ class AntColonyPotentialField(ColonyPlanner):
     }
 
     def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray:
-        """Per-(node, slot) ``eta*`` (n, k) for 0-based ``iteration`` of ``K`` (Eq. 24, scaled as above)."""
-        eta = base_eta(problem, self.distance)
-        if eta.ndim == 1:
-            g = ColonyGraph.of(problem)
-            eta = np.append(eta, 0.0)[g.nbr[: problem.lattice.n_nodes]]
+        """Per-(node, slot) factor ``eta* / eta`` (n, k) for 0-based ``iteration`` of ``K`` (Eq. 24, scaled as above)."""
         along, a = self._field(problem)
         a_eff = np.maximum(_A_FLOOR, a * max(K - iteration, 0) / max(K, 1))
-        return eta * (1.0 + (self.lam * a_eff)[:, None] * along)
+        return 1.0 + (self.lam * a_eff)[:, None] * along
 
     def _field(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         """(``|F_i| max(cos theta_ij, 0)`` scaled, (n, k); ``min(1, d(i, G) / D)``, (n,)), cached."""

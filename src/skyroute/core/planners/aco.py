@@ -10,10 +10,13 @@ from .base import register
 class AntColony(ColonyPlanner):
     """Ant colony optimisation on the lattice (Paper A, Eqs. 15-18).
 
-    Node pheromone, transition ``tau_j^alpha * eta_ij^beta`` with ``eta_j = r / d(j, G)``, ACS local
-    update (``xi``, ``tau0``), global update (``rho``, ``Q / J``) on the iteration-best and global-best
-    paths, ``tau`` clamped to ``[tau_min, tau_max]``. Every parameter and engine choice is documented
-    in :mod:`skyroute.core.planners._colony`; this class adds nothing to the engine's defaults.
+    Node pheromone, transition ``tau_j^alpha * eta_ij^beta`` with ``eta_j = r / d(j, G)``
+    (``distance="euclidean"``; the default ``"geodesic"`` is the reduced cost against the lattice's
+    (node, heading) cost-to-go), ACS local update (``xi``, ``tau0``), global update (``rho``, ``Q / J``)
+    on the iteration-best and global-best paths, ``tau`` clamped to ``[tau_min, tau_max]``. Every
+    parameter and engine choice, and how the defaults were chosen, is documented in
+    :mod:`skyroute.core.planners._colony`; this class adds nothing to the engine's defaults (its
+    ``heuristic`` factor is None: the engine's ``eta`` as it is).
 
     Examples
     --------
