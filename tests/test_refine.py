@@ -185,6 +185,19 @@ def test_climb_limits_honoured_in_3d():
     _assert_meets_limits(scenario, traj)
 
 
+def test_pruned_constraints_come_back_when_the_path_goes_there(monkeypatch):
+    import skyroute.refine.pipeline as pipeline
+
+    # No shape is within reach of the initial path, so the first solution cuts through the circle;
+    # verification finds it and the model is rebuilt with the circle's exact constraints.
+    monkeypatch.setattr(pipeline, "REACH_SPACINGS", -10.0)
+    scenario = _scenario()
+    traj = skyroute.refine(_plan(scenario))
+    assert traj.status is RefineStatus.SUCCESS, traj.report.message
+    assert traj.report.extra["rebuilds"] >= 1
+    _assert_meets_limits(scenario, traj)
+
+
 # ---- failure paths --------------------------------------------------------------------------
 
 

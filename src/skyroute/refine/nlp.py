@@ -321,6 +321,40 @@ class Pairs:
     def key(self) -> tuple:
         return (self.columns, self.corners)
 
+    def covers(self, piece: int, segment: int, n: int, samples: int) -> bool:
+        """Whether the interior samples of ``segment`` are constrained against ``piece``."""
+        return (n + segment) in set(self.columns[piece]) if samples else segment + 1 in set(self.columns[piece])
+
+    def extended(self, pieces: list[Piece], missing: dict[int, set[int]], n: int, samples: int,
+                 window: int = WINDOW) -> Pairs:
+        """These pairs plus, for each piece, every sample and corner of the ``window``-neighbourhood of the
+        segments in ``missing[piece]``."""
+        columns = [set(c) for c in self.columns]
+        corners = {k: (list(segs), list(cpts)) for k, segs, cpts in self.corners}
+        labels = list(self.corner_labels)
+        for k, segs in missing.items():
+            near = {j for i in segs for j in range(max(i - window, 0), min(i + window, n - 2) + 1)}
+            for i in near:
+                columns[k].update(c for c in (i, i + 1) if 0 < c < n - 1)
+                columns[k].update(n + t * (n - 1) + i for t in range(samples))
+                pc = pieces[k]
+                if pc.corners is not None:
+                    segs_k, cpts_k = corners.setdefault(k, ([], []))
+                    for v in pc.corners:
+                        if not any(sg == i and np.allclose(cp, v) for sg, cp in zip(segs_k, cpts_k, strict=True)):
+                            segs_k.append(i)
+                            cpts_k.append((float(v[0]), float(v[1])))
+                            labels.append(f"corner ({v[0]:g}, {v[1]:g}) of {pc.label} ({pc.group}[{pc.index}]), segment {i}")
+        # Corner labels follow the order of ``corners``; rebuild them in that order.
+        ordered, relabel = [], []
+        for k in sorted(corners):
+            segs_k, cpts_k = corners[k]
+            ordered.append((k, tuple(segs_k), tuple(cpts_k)))
+            pc = pieces[k]
+            relabel += [f"corner ({v[0]:g}, {v[1]:g}) of {pc.label} ({pc.group}[{pc.index}]), segment {i}"
+                        for i, v in zip(segs_k, cpts_k, strict=True)]
+        return Pairs(tuple(tuple(sorted(c)) for c in columns), tuple(ordered), tuple(relabel))
+
 
 def select_pairs(scenario: Scenario, pieces: list[Piece], path: np.ndarray, samples: int, reach: float,
                  window: int = WINDOW) -> Pairs:
@@ -893,6 +927,7 @@ class NLPOutcome:
     stats: dict = field(default_factory=dict)
     binding: list = field(default_factory=list)
     infeasible: bool = False
+    missing: dict = field(default_factory=dict)  # piece index -> segments it collided with, unconstrained
 
 
 def optimise(model: NLPModel, cost: CostModel, world: CollisionWorld, start_path: np.ndarray, *,
@@ -976,12 +1011,24 @@ def optimise(model: NLPModel, cost: CostModel, world: CollisionWorld, start_path
                               f"IPOPT: {out.return_status}; verified after {rnd} round(s)", total_iter, total_time,
                               rnd, sum(len(k) for k in pairs), stats)
         added = 0
+        missing: dict[int, set[int]] = {}
         for seg, _label in verification.colliding_segments:
             for j in world.segment_hits(path[seg], path[seg + 1]):
                 group, idx, _ = world.tag(j)
-                if (group, idx) not in pairs[seg]:
+                # A shape with an analytic distance that this segment does not constrain: its exact
+                # constraints are the remedy (the caller rebuilds with them), not a cut.
+                unpaired = [k for k, pc in enumerate(model.pieces) if (pc.group, pc.index) == (group, idx)
+                            and not model.pairs.covers(k, seg, model.n, model.samples)]
+                if unpaired:
+                    for k in unpaired:
+                        missing.setdefault(k, set()).add(seg)
+                elif (group, idx) not in pairs[seg]:
                     pairs[seg].add((group, idx))
                     added += 1
+        if missing:
+            return NLPOutcome(path, False, verification, True, out.return_status,
+                              f"the solution entered shapes whose constraints were left out near it (round {rnd})",
+                              total_iter, total_time, rnd, sum(len(k) for k in pairs), stats, missing=missing)
         if model.cut_only:
             before = sum(len(k) for k in pairs)
             near_meshes(path)

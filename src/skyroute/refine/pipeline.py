@@ -29,6 +29,8 @@ STAGES: tuple[str, ...] = ("resample", "smooth", "nlp")
 DEFAULT_WAYPOINTS = {2: 40, 3: 60}
 MARGIN_FRACTION = 2.5e-4
 REACH_SPACINGS = 2.0
+MAX_REBUILDS = 3
+"""Rebuilds with added analytic constraints when a solution enters a shape pruned near it."""
 """A shape's constraints are kept on samples within this many mean spacings of it (plus the ramp influence)."""
 """Default margin: this fraction of the largest horizontal extent (paper_2d 5 mm, paper_3d 2.5 m)."""
 
@@ -354,33 +356,44 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         from .nlp import SAMPLES, TURN_FORMS, analytic_pieces, model_for, optimise, select_pairs
 
         t0 = time.perf_counter()
-        # Constraints near the initial path only; farther ones come back as cuts if the path goes there.
+        # Constraints near the initial path only; a shape's come back (rebuild) if the path goes there.
         ramps = cost.weights.obstacle > 0 or cost.weights.no_fly > 0  # the ramps see shapes within `influence`
         reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + scenario.vehicle.radius + margin
-        pairs = select_pairs(scenario, analytic_pieces(scenario)[0], start_path, SAMPLES, reach)
-        build_s, attempts = 0.0, []
+        pieces = analytic_pieces(scenario)[0]
+        pairs = select_pairs(scenario, pieces, start_path, SAMPLES, reach)
+        build_s, attempts, rebuilds = 0.0, [], 0
         # A small portfolio: if IPOPT fails on the first formulation of the turn limit, the other one
         # (different curvature, different iterates) gets one try from the same start.
         for form in TURN_FORMS:
-            tb = time.perf_counter()
-            try:
-                model = model_for(scenario, cost, n, margin=margin, pairs=pairs, ipopt_options=ipopt_options, turn_form=form)
-                build_s += time.perf_counter() - tb
-                out = optimise(model, cost, world, start_path, l_min=l_min, l_max=l_max, max_rounds=max_rounds,
-                               tolerances=tol)
-            except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
-                raise SolverError(f"IPOPT failed to run: {exc}") from exc
+            guess, form_pairs = start_path, pairs
+            for _ in range(MAX_REBUILDS + 1):
+                tb = time.perf_counter()
+                try:
+                    model = model_for(scenario, cost, n, margin=margin, pairs=form_pairs, ipopt_options=ipopt_options,
+                                      turn_form=form)
+                    build_s += time.perf_counter() - tb
+                    out = optimise(model, cost, world, guess, l_min=l_min, l_max=l_max, max_rounds=max_rounds,
+                                   tolerances=tol)
+                except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
+                    raise SolverError(f"IPOPT failed to run: {exc}") from exc
+                iterations += out.iterations
+                solve_time += out.solve_time_s
+                rounds += out.rounds
+                if not out.missing:
+                    break
+                # The solution went where constraints had been pruned: add them and continue from it.
+                form_pairs = form_pairs.extended(pieces, out.missing, n, SAMPLES)
+                guess = out.waypoints
+                rebuilds += 1
             attempts.append((form, out))
-            iterations += out.iterations
-            solve_time += out.solve_time_s
-            rounds += out.rounds
             if out.verified or out.infeasible:
                 break
         form, out = attempts[-1]
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": build_s, "turn_form": form,
+                 "rebuilds": rebuilds,
                  "attempts": [{"turn_form": f, "return_status": o.return_status, "iterations": o.iterations,
                                "verified": o.verified} for f, o in attempts],
-                 "n_constraints": model.n_constraints, "n_variables": model.n * model.dim, "cuts": out.cuts,
+                 "n_constraints": model.n_constraints, "n_variables": model.n * model.dim + model.n_tau, "cuts": out.cuts,
                  "note": "raw IPOPT statistics, passed through unchanged; no stability guaranteed"}
         nlp_message = out.message + (f" (after a retry with the {form} turn constraint)" if len(attempts) > 1 else "")
         if not out.verified and len(attempts) > 1:
