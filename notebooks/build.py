@@ -143,6 +143,17 @@ aca_med = np.median([p.cost.objective for p in runs["aca"]])
 assert aca_med <= 1.01 * optimum.cost.objective + 1e-12  # the issue's target on paper_2d
 assert all(p.cost.objective >= optimum.cost.objective - 1e-9 for ps in runs.values() for p in ps)  # optimum is a lower bound
 """),
+    new_markdown_cell("With the default heading-aware cost-to-go heuristic both colonies hold the lattice optimum from the "
+                      "first iterations. Paper A's own heuristic, eta = 1/d(j, goal) (`distance=\"euclidean\"`), is where "
+                      "the pheromone and the potential field do the work:"),
+    new_code_cell("""\
+paper_runs = {name: [skyroute.plan(scenario, name, problem=problem, seed=s, distance="euclidean") for s in seeds] for name in ("aco", "aca")}
+for name, plans in paper_runs.items():
+    c = np.array([p.cost.objective for p in plans])
+    print(f"{name} (eta = 1/d): mean {c.mean():.5f}  max {c.max():.5f}  best {c.min():.5f}  ratio to optimum {np.median(c) / optimum.cost.objective:.3f}  "
+          f"inflections {np.median([p.inflection_points for p in plans]):.0f}")
+runs = paper_runs  # the convergence figure below shows Paper A's setting
+"""),
     new_code_cell("""\
 fig, ax = plt.subplots(figsize=(6, 4))
 for name, plans in runs.items():
