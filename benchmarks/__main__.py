@@ -36,10 +36,10 @@ def _environment() -> dict:
     return env
 
 
-def to_markdown(name: str, result: dict) -> str:
-    """A markdown rendering: the targets list, then each table of rows."""
+def to_markdown(name: str, result: dict, *, summary: bool = False) -> str:
+    """A markdown rendering: the targets list, then (unless ``summary``) each table of rows."""
     lines = [f"### {name}", ""]
-    if result.get("description"):
+    if result.get("description") and not summary:
         lines += [result["description"], ""]
     targets = result.get("targets") or []
     if targets:
@@ -47,7 +47,7 @@ def to_markdown(name: str, result: dict) -> str:
         for t in targets:
             lines.append(f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else '**missed**'} |")
         lines.append("")
-    for title, rows in (result.get("tables") or {}).items():
+    for title, rows in ({} if summary else (result.get("tables") or {})).items():
         if not rows:
             continue
         cols = list(rows[0].keys())
@@ -56,6 +56,8 @@ def to_markdown(name: str, result: dict) -> str:
             lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
         lines.append("")
     env = result.get("environment", {})
+    if summary:
+        lines.append(f"Full tables: [`benchmarks/results/{name}.md`](benchmarks/results/{name}.md). ")
     lines.append(f"_run {result.get('date', '?')}, {result.get('elapsed_s', 0):.0f} s, "
                  f"Python {env.get('python')}, {env.get('cores')} cores, quick={result.get('quick')}_")
     return "\n".join(lines) + "\n"
@@ -102,7 +104,7 @@ def update_readme(readme: Path = ROOT.parent / "README.md") -> None:
     for name in SUITES:
         path = RESULTS / f"{name}.json"
         if path.is_file():
-            parts.append(to_markdown(name, json.loads(path.read_text())))
+            parts.append(to_markdown(name, json.loads(path.read_text()), summary=True))
     text = readme.read_text()
     if BEGIN not in text or END not in text:
         raise SystemExit(f"README.md lacks the markers {BEGIN} ... {END}")
