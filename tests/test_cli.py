@@ -96,3 +96,18 @@ def test_export_and_report(tmp_path):
     assert proc.returncode == 0, proc.stderr
     page = (tmp_path / "report.html").read_text()
     assert page.startswith("<!DOCTYPE html>") and "data:image/png;base64," in page and 'src="plan.png"' not in page
+
+
+def test_weights_command_and_plan_with_weights(tmp_path):
+    proc = run("weights", str(EXAMPLES / "judgments_paper.toml"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    assert data["weights"]["length"] == pytest.approx(skyroute.Weights.paper_default().length, abs=1e-9)
+    assert data["consistent"] and data["cr"] < 0.1
+    bad = tmp_path / "bad_judgments.toml"
+    bad.write_text('[judgments]\n"length/turn" = 0\n')
+    assert_one_line_error(run("weights", str(bad)), "bad_judgments.toml")
+    proc = run("plan", str(EXAMPLES / "paper_2d.toml"), "--resolution", "1", "--weights", str(EXAMPLES / "judgments_paper.toml"), "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    weights = {t: d["weight"] for t, d in json.loads((tmp_path / "plan.json").read_text())["cost"]["terms"].items() if d["weight"] is not None}
+    assert weights["length"] == pytest.approx(skyroute.Weights.paper_default().length, abs=1e-9)
