@@ -14,7 +14,6 @@ from .lattice import Lattice
 from .scenario import Scenario
 from .terms import Weights
 
-
 LATTICE_HEADING_STEP_DEG = 45.0  # smallest non-zero heading change between lattice edges (8/26-connected)
 
 

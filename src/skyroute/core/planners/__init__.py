@@ -1,12 +1,12 @@
 """Global planners on the lattice. Importing this package registers them."""
 
+from .aca import AntColonyPotentialField as AntColonyPotentialField
+from .aco import AntColony as AntColony
 from .base import REGISTRY as REGISTRY
 from .base import Param as Param
 from .base import Planner as Planner
 from .base import make_planner as make_planner
 from .base import register as register
-from .aca import AntColonyPotentialField as AntColonyPotentialField
-from .aco import AntColony as AntColony
 from .lattice_search import LatticeSearch as LatticeSearch
 
 __all__ = ["REGISTRY", "Param", "Planner", "make_planner", "register", "LatticeSearch", "AntColony", "AntColonyPotentialField"]
