@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import SkyrouteError
+from .geometry import path_length
 
 if TYPE_CHECKING:
     from .cost import CostBreakdown
@@ -115,7 +116,7 @@ class Plan:
         """Path length (m)."""
         if len(self.waypoints) < 2:
             return 0.0
-        return float(np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1).sum())
+        return path_length(self.waypoints)
 
     @property
     def inflection_points(self) -> int:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.geometry import arc_length
 from ..core.local import PotentialFieldBug2, Sensor
 from ..core.local._params import jsonable_params
 from ..core.plan import Termination
@@ -64,7 +65,7 @@ class _Route:
         return len(self.points) == 1
 
     def times(self, t: float, speed: float) -> np.ndarray:
-        return t + np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))] / speed
+        return t + arc_length(self.points) / speed
 
     def next_global_arc(self) -> float:
         """Arc length (m) of the first global-trajectory vertex ahead (the vehicle's own when on it)."""

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.geometry import path_length
 from ..core.plan import Plan, _jsonable
 
 
@@ -212,13 +213,13 @@ class Flight:
     @property
     def length(self) -> float:
         """Flown length (m)."""
-        return float(np.linalg.norm(np.diff(self.path, axis=0), axis=1).sum()) if len(self.path) > 1 else 0.0
+        return path_length(self.path)
 
     @property
     def global_length(self) -> float:
         """Length (m) of the global trajectory."""
         g = self.global_path
-        return float(np.linalg.norm(np.diff(g, axis=0), axis=1).sum()) if len(g) > 1 else 0.0
+        return path_length(g)
 
     @property
     def flight_time_s(self) -> float:

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core.collision import CollisionWorld
 from ..core.cost import CostModel, Normalizer
+from ..core.geometry import arc_length, path_length
 from ..core.lattice import default_resolution
 from ..core.local import Bug2, PotentialField, PotentialFieldBug2, simulate
 from ..core.plan import Termination
@@ -197,7 +198,7 @@ def accept(ms: Mission, piece: np.ndarray, s_merge: float, t: float, checker: Ha
 
 
 def _times(route: np.ndarray, t: float, speed: float) -> np.ndarray:
-    return t + np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(route, axis=0), axis=1))] / speed
+    return t + arc_length(route) / speed
 
 
 def _pursuit_settings(ms: Mission) -> list[tuple[float, float]]:
@@ -229,7 +230,7 @@ def _pursue_and_accept(ms: Mission, reference: Polyline, s_ref0: float, s_g0: fl
             message = f"pursuit (chord {chord:.2f} m) did not merge onto the trajectory"
             continue
         piece, s_ref = res
-        flown = float(np.linalg.norm(np.diff(piece, axis=0), axis=1).sum())
+        flown = path_length(piece)
         if flown > _STRAY * s_ref + 4.0 * chord:  # circling round a point it overshot: not worth verifying
             message = f"pursuit (chord {chord:.2f} m) strayed: {flown:.1f} m for {s_ref:.1f} m of reference"
             continue
@@ -281,7 +282,7 @@ def local(ms: Mission, q: np.ndarray, u: np.ndarray, t: float, cands: list[float
         # Detour points from which a straight, clear line (with room for pursuit to cut the corner)
         # reaches a candidate: from there on the global trajectory is clear again. Shortest route first.
         cw = CollisionWorld(world)
-        flown = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(sim.path, axis=0), axis=1))]
+        flown = arc_length(sim.path)
         pairs: list[tuple[float, int, int]] = []
         for i, p in enumerate(sim.path):
             clear = segments_clear(cw, np.repeat(p[None, :], len(pts), axis=0), pts, radius + ms.chord)

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..core.cost import CostBreakdown
+from ..core.geometry import path_length
 from ..core.plan import Plan, _jsonable
 from ..core.scenario import Scenario
 from ..errors import InfeasibleError, SolverError
@@ -186,7 +187,7 @@ class Trajectory:
 
 def _length(p: np.ndarray) -> float:
     p = np.asarray(p, float)
-    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+    return path_length(p)
 
 
 def default_margin(scenario: Scenario) -> float:

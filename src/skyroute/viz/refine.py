@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
 from .world import draw_world, new_figure, save
 
@@ -47,11 +48,11 @@ def plot_trajectory(trajectory, plan=None, path=None):
 
     if three_d:
         ax = axes[0][2]
-        s_along = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]
+        s_along = arc_length(w)
         ax.plot(s_along, scenario.altitude_agl(w), "-", color="tab:blue", label="refined (AGL)")
         if plan is not None and len(plan.waypoints):
             pw = plan.waypoints
-            ps = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pw, axis=0), axis=1))]
+            ps = arc_length(pw)
             ax.plot(ps, scenario.altitude_agl(pw), "--", color="0.45", label="plan (AGL)")
         band = veh.altitude
         if band is not None:

@@ -59,6 +59,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.geometry import path_length
 from ..core.terms import TERMS, Weights
 from ..errors import ScenarioError
 from .ahp import SAATY_SCALE, JudgmentMatrix, solve_ahp
@@ -591,7 +592,7 @@ def route_distance(a: np.ndarray, b: np.ndarray, *, metric: str = "hausdorff", s
     if len(a) == 0 or len(b) == 0:
         return math.inf
     if spacing is None:
-        longest = max(float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) for p in (a, b))
+        longest = max(path_length(p) for p in (a, b))
         spacing = longest / 200 if longest > 0 else 1.0
     ra, rb = resample_path(a, spacing), resample_path(b, spacing)
     if metric == "frechet":

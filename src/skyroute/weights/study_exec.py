@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.geometry import path_length
 from ..core.plan import Termination
 from ..core.planners import make_planner
 from ..core.problem import Problem
@@ -281,7 +282,7 @@ def _refine_columns(plan, problem: Problem, spec_options: tuple[tuple[str, Any],
         # One cost model scores every path: the refined path is scored by the plan's own model.
         out.update(
             refined_total=float(problem.cost.evaluate(wp).total),
-            refined_length=float(np.linalg.norm(np.diff(wp, axis=0), axis=1).sum()),
+            refined_length=path_length(wp),
             refined_max_turn_deg=_max_turn_deg(problem, wp), refined_min_clearance=_min_clearance(problem, wp),
             refined_path=encode_path(wp),
         )  # fmt: skip

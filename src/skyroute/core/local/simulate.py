@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import path_length
 from ..plan import Status, Termination
 from ..scenario import Scenario
 from ._params import jsonable_params
@@ -72,7 +73,7 @@ class Simulation:
     @property
     def length(self) -> float:
         """Flown path length (m)."""
-        return float(np.linalg.norm(np.diff(self.path, axis=0), axis=1).sum()) if len(self.path) > 1 else 0.0
+        return path_length(self.path)
 
     @property
     def flight_time_s(self) -> float:
