@@ -128,6 +128,8 @@ def plan(
             from .viz.refine import plot_trajectory
 
             plot_trajectory(traj, result, out / "trajectory.png")
+        if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
+            raise typer.Exit(EXIT_NO_PATH)
 
 
 def _print_plan(result, path: Path) -> None:
