@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import enum
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -201,7 +202,7 @@ class RunContext:
     speed: float
 
 
-class LocalPlanner(Parametrized):
+class LocalPlanner(Parametrized, ABC):
     """Base of the local planners: hyperparameters only (``PARAMS``), run state lives in ``_start``'s object."""
 
     name: ClassVar[str] = "local"
@@ -215,18 +216,21 @@ class LocalPlanner(Parametrized):
     def check_scenario(self, scenario: Scenario) -> None:
         """Raise ``ScenarioError`` when the planner cannot work in this world (e.g. Bug2 in 3D)."""
 
-    def _start(self, ctx: RunContext) -> Any:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def _start(self, ctx: RunContext) -> Any:
+        """Per-run state of the planner (built once per ``run``)."""
 
-    def _decide(self, state: Any, view: View) -> Decision:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def _decide(self, state: Any, view: View) -> Decision:
+        """The next step from what the planner perceives now."""
 
 
-class SensorSession:
+class SensorSession(ABC):
     """Interface of a sensor's per-run state (see ``sensor.py``): ``perceive`` once per step."""
 
+    @abstractmethod
     def perceive(self, t: float, q: np.ndarray, dist: np.ndarray, grad: np.ndarray) -> tuple[Perception, EventKind | None]:
-        raise NotImplementedError  # pragma: no cover
+        """What the sensor reports at time ``t`` (s) and position ``q`` (m), and any fault event."""
 
 
 class _PerfectSession(SensorSession):
