@@ -17,8 +17,10 @@ Protocol (the same for every system, so the rows compare):
 
 from __future__ import annotations
 
+import json
 import logging
 import statistics
+import time
 from pathlib import Path
 
 import skyroute
@@ -37,6 +39,7 @@ from benchmarks.peers.skyroute_runner import (
 log = logging.getLogger("benchmarks.peers")
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+CHECKPOINT = Path(__file__).resolve().parent / "results" / "peers.partial.json"
 BUDGETS = (0.1, 0.5, 1.0)
 ANTS, ITERATIONS = 30, 50  # the ant/iteration budget of Paper A's comparison, given to both colonies
 RANDOM_SEEDS = (0, 1)
@@ -289,6 +292,41 @@ def _target_pmp(cmp_rows: dict):
 # ---- the suite ------------------------------------------------------------------------------------
 
 
+def _jsonable(x):
+    """Rows as plain JSON values (numpy scalars and arrays included), so a checkpoint round-trips."""
+    return json.loads(json.dumps(x, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))
+
+
+class Checkpoint:
+    """Finished worlds on disk, written after each world, so an interrupted run resumes where it stopped.
+
+    The file holds the run's configuration; a checkpoint of another configuration (quick or not,
+    budgets, runs) is ignored and overwritten. It is removed once the suite returns its result.
+    """
+
+    def __init__(self, path: Path, config: dict):
+        self.path, self.config, self.worlds = path, config, {}
+        if path.is_file():
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, ValueError):
+                data = {}
+            if data.get("config") == config:
+                self.worlds = data.get("worlds", {})
+                if self.worlds:
+                    log.info("resuming from %s: %s done", path, ", ".join(self.worlds))
+
+    def save(self, name: str, entry: dict) -> None:
+        self.worlds[name] = _jsonable(entry)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"config": self.config, "worlds": self.worlds}))
+        tmp.replace(self.path)  # atomic: a kill mid-write leaves the previous checkpoint intact
+
+    def clear(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
 def _public(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
 
@@ -316,7 +354,21 @@ def run(quick: bool = False) -> dict:
 
     worlds = load_worlds(quick)
     world_rows, tables, all_rows, cmp_rows = [], {}, {}, {}
+    config = {"quick": quick, "budgets": list(budgets), "runs": runs, "worlds": [w.name for w in worlds]}
+    checkpoint = Checkpoint(CHECKPOINT, config)
+    checkpoint_loaded = set(checkpoint.worlds)
     for w in worlds:
+        done = checkpoint.worlds.get(w.name)
+        if done is not None:
+            world_rows += done["world_rows"]
+            components += done["components"]
+            all_rows[w.name] = done["rows"]
+            if done["cmp_rows"]:
+                cmp_rows[w.name] = done["cmp_rows"]
+            tables[f"{w.name}: every system, scored by CostModel"] = _public(done["rows"])
+            continue
+        n_world_rows, n_components = len(world_rows), len(components)
+        t_world = time.perf_counter()
         sw = SkyrouteWorld(w)
         rows = []
         try:
@@ -352,6 +404,10 @@ def run(quick: bool = False) -> dict:
                 components.append({"component": f"pmp on {w.name}", "available": False, "detail": f"{type(exc).__name__}: {exc}"})
         all_rows[w.name] = rows
         tables[f"{w.name}: every system, scored by CostModel"] = _public(rows)
+        if len(world_rows) > n_world_rows:
+            world_rows[-1]["suite s"] = time.perf_counter() - t_world  # every system's runs on this world
+        checkpoint.save(w.name, {"world_rows": world_rows[n_world_rows:], "components": components[n_components:],
+                                 "rows": rows, "cmp_rows": cmp_rows.get(w.name, [])})
 
     t1, d1 = _target_cost(all_rows, budgets, refine_ok, refine_msg)
     t2, d2 = _target_length(all_rows, max(budgets), refine_ok, refine_msg)
@@ -374,4 +430,8 @@ def run(quick: bool = False) -> dict:
     out_tables["target: length vs BIT* (length-only weights)"] = d2
     out_tables["lattice worlds: skyroute colonies vs python-motion-planning"] = cmp_table
     out_tables["target: ACA vs pmp ACO"] = d3
+    resumed = [w.name for w in worlds if w.name in checkpoint.worlds and w.name in checkpoint_loaded]
+    if resumed:
+        description += f" Resumed from a checkpoint: {', '.join(resumed)} (their rows come from the interrupted run)."
+    checkpoint.clear()
     return {"description": description, "targets": [t1, t2, t3], "tables": out_tables}

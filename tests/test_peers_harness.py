@@ -252,3 +252,26 @@ def test_cost_target_compares_refined_skyroute_with_the_best_ompl_planner_at_eac
     # At 1 s the exact lattice fits the budget, the invalid colony row does not count.
     assert by_budget[1.0]["best skyroute"] == "lattice + refine" and by_budget[1.0]["met"]
     assert target["met"] and "3/15" in target["measured"]
+
+
+# ---- checkpoint -----------------------------------------------------------------------------------
+
+
+def test_checkpoint_resumes_finished_worlds_and_ignores_another_configuration(tmp_path):
+    from benchmarks.suite_peers import Checkpoint
+
+    path = tmp_path / "peers.partial.json"
+    config = {"quick": False, "budgets": [0.1, 1.0], "runs": 5, "worlds": ["a", "b"]}
+    cp = Checkpoint(path, config)
+    assert cp.worlds == {}
+    entry = {"rows": [{"length": np.float64(3.5), "_n_found": np.int64(2), "found": "2/2"}], "cmp_rows": []}
+    cp.save("a", entry)
+
+    again = Checkpoint(path, dict(config))
+    assert list(again.worlds) == ["a"]
+    assert again.worlds["a"]["rows"] == [{"length": 3.5, "_n_found": 2, "found": "2/2"}]  # plain JSON values
+
+    other = Checkpoint(path, {**config, "runs": 2})  # a quick rerun must not pick up the full run's rows
+    assert other.worlds == {}
+    other.clear()
+    assert not path.exists()

@@ -167,12 +167,14 @@ class CostModel:
 
     # ---- per-segment parts ------------------------------------------------------------------
 
-    def segment_terms(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def segment_terms(self, a: np.ndarray, b: np.ndarray, *, endpoints: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Additive raw parts of segments a[k] -> b[k].
 
         Returns ``(raw (m, 7), viol (m, 6))``: raw has length, 0 (turn), altitude, threat, obstacle,
         no_fly, 0 (attack); viol has collision depth, no-fly depth, 0, climb excess, altitude excursion, 0.
         Collision depths are maxima over the samples (combine with ``max``); the others add.
+        ``endpoints=False`` leaves the endpoints out of the depth maxima, for callers that evaluate
+        shared endpoints once with :meth:`point_violations` (a lattice's nodes).
         """
         a = np.atleast_2d(np.asarray(a, float))
         b = np.atleast_2d(np.asarray(b, float))
@@ -192,7 +194,7 @@ class CostModel:
         t = (j + 0.5) / np.repeat(M, M)
         pts = a[seg_id] + t[:, None] * seg[seg_id]
         # Endpoints join the collision samples only (not the integrals), so node violations count too.
-        cpts = np.vstack([pts, a, b])
+        cpts = np.vstack([pts, a, b]) if endpoints else pts
         r = s.vehicle.radius
         cap = self.influence + r  # beyond the influence distance only "no contact" matters
         c_obs = s.obstacle_sdf(cpts, cap) - r
@@ -211,7 +213,7 @@ class CostModel:
             cols.append(2)
         for col, values in zip(cols, per, strict=True):
             raw[:, col] = L * np.add.reduceat(values, starts) / M
-        seg_all = np.concatenate([seg_id, np.arange(m), np.arange(m)])
+        seg_all = np.concatenate([seg_id, np.arange(m), np.arange(m)]) if endpoints else seg_id
         depth_o = np.zeros(m)
         depth_n = np.zeros(m)
         np.maximum.at(depth_o, seg_all, np.maximum(0.0, -c_obs))
@@ -219,11 +221,7 @@ class CostModel:
         viol[:, 0] = depth_o / inf
         viol[:, 1] = depth_n / inf
         if s.dim == 3:
-            horiz = dist_to(seg[:, :2], (0.0, 0.0))
-            gamma = np.arctan2(seg[:, 2], horiz)
-            climb = np.radians(s.vehicle.max_climb_deg)
-            dive = np.radians(s.vehicle.max_dive_deg)
-            viol[:, 3] = np.maximum(0.0, gamma - climb) + np.maximum(0.0, -gamma - dive)
+            viol[:, 3] = self.climb_violation(seg)
             band = s.vehicle.altitude
             if band is not None:
                 agl = s.altitude_agl(cpts)
@@ -232,6 +230,27 @@ class CostModel:
                 np.maximum.at(ex, seg_all, exc)
                 viol[:, 4] = ex
         return raw, viol
+
+    def climb_violation(self, seg: np.ndarray) -> np.ndarray:
+        """Flight-path angle beyond the climb or dive limit (rad) of each 3D segment vector, (m,)."""
+        v = self.scenario.vehicle
+        gamma = np.arctan2(seg[:, 2], dist_to(seg[:, :2], (0.0, 0.0)))
+        return np.maximum(0.0, gamma - np.radians(v.max_climb_deg)) + np.maximum(0.0, -gamma - np.radians(v.max_dive_deg))
+
+    def point_violations(self, pts: np.ndarray) -> np.ndarray:
+        """Violations at points, (m, 6) in :data:`VIOLATIONS` order: collision and no-fly depth, altitude excursion."""
+        s = self.scenario
+        pts = np.atleast_2d(np.asarray(pts, float))
+        out = np.zeros((len(pts), len(VIOLATIONS)))
+        r = s.vehicle.radius
+        cap = self.influence + r
+        out[:, 0] = np.maximum(0.0, r - s.obstacle_sdf(pts, cap)) / self.influence
+        out[:, 1] = np.maximum(0.0, r - s.no_fly_sdf(pts, cap)) / self.influence
+        band = s.vehicle.altitude if s.dim == 3 else None
+        if band is not None:
+            agl = s.altitude_agl(pts)
+            out[:, 4] = np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
+        return out
 
     def _threat_field(self, pts: np.ndarray) -> np.ndarray:
         total = np.zeros(len(pts))

@@ -63,9 +63,19 @@ class Problem:
         n, k = lat.mask.shape
         src, slot = np.nonzero(lat.mask)
         dst = lat.neighbors[src, slot]
+        # Every term but the climb excess is the same both ways along an edge, and the endpoints are
+        # shared by all of a node's edges: sample each undirected edge once and each node once.
+        key = np.minimum(src, dst) * n + np.maximum(src, dst)
+        _, first, pair = np.unique(key, return_index=True, return_inverse=True)
+        P = lat.points
+        r, v = self.cost.segment_terms(P[src[first]], P[dst[first]], endpoints=False)
+        r, v = r[pair], v[pair]
+        at_node = self.cost.point_violations(P)
+        v = np.maximum(v, np.maximum(at_node[src], at_node[dst]))
+        if P.shape[1] == 3:
+            v[:, 3] = self.cost.climb_violation(P[dst] - P[src])
         raw = np.zeros((n, k, 7))
         viol = np.zeros((n, k, 6))
-        r, v = self.cost.segment_terms(lat.points[src], lat.points[dst])
         raw[src, slot], viol[src, slot] = r, v
         return raw, viol
 
