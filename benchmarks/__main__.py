@@ -21,6 +21,11 @@ ROOT = Path(__file__).resolve().parent
 RESULTS = ROOT / "results"
 SUITES = ("core", "colony", "refine", "local", "online", "studies", "peers")
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
+# Tables a suite's README summary shows beside its targets (the rest stay in results/SUITE.md).
+SUMMARY_TABLES = {
+    "peers": ("target: cost vs OMPL (Paper A weights)", "target: length vs BIT* (length-only weights)",
+              "target: ACA vs pmp ACO"),
+}
 
 
 def _environment() -> dict:
@@ -47,7 +52,10 @@ def to_markdown(name: str, result: dict, *, summary: bool = False) -> str:
         for t in targets:
             lines.append(f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else '**missed**'} |")
         lines.append("")
-    for title, rows in ({} if summary else (result.get("tables") or {})).items():
+    tables = result.get("tables") or {}
+    if summary:
+        tables = {t: tables[t] for t in SUMMARY_TABLES.get(name, ()) if t in tables}
+    for title, rows in tables.items():
         if not rows:
             continue
         cols = list(rows[0].keys())

@@ -178,7 +178,7 @@ class ColonyGraph:
         (0: none yet, or vertical). Its cost-to-go is the cheapest ``edge objective + turn_weight *
         (turn objective)`` of the rest of a walk, the terminal objective counted at ``turn_weight`` too;
         at ``turn_weight = 1`` it is the exact lattice optimum from that state (what ``LatticeSearch``
-        computes, on heading classes instead of incoming edges), at 0 the heading-blind ``togo``. One
+        computes forward, except that a final vertical run onto the goal is scored with no course here), at 0 the heading-blind ``togo``. One
         reverse Dijkstra over the states that can occur (classes of the edges entering each node, and
         the start with no heading); the sink row and the others are inf. Cached per weight. None when
         the state graph would have more than ``_STATE_MAX`` transitions (a very fine lattice).

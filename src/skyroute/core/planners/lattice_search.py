@@ -8,9 +8,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ..cost import _angle_between
 from ..plan import Plan, Status, Termination
 from ..problem import Problem
+from ._colony import ColonyGraph
 from .base import Param, Planner, register
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost transitions as edges
@@ -18,7 +18,7 @@ _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost transition
 
 @register
 class LatticeSearch(Planner):
-    """Dijkstra over (node, incoming edge) states, so turn and terminal terms are exact on the lattice.
+    """Dijkstra over (node, incoming heading) states, so turn and terminal terms are exact on the lattice.
 
     The objective is the CostModel's ``total + penalty`` before the clipping of saturated terms (the
     plan's ``extra['saturated']`` lists any term whose normalisation clipped, where the optimum is exact
@@ -30,7 +30,7 @@ class LatticeSearch(Planner):
 
     name = "lattice"
     PARAMS = {
-        "max_transitions": Param(int, 1, None, 25_000_000, doc="largest edge-to-edge graph searched exactly"),
+        "max_transitions": Param(int, 1, None, 25_000_000, doc="largest (node, heading) graph searched exactly"),
     }
 
     def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None) -> Plan:
@@ -40,10 +40,13 @@ class LatticeSearch(Planner):
             return _plan(problem, Status.TIMEOUT, np.zeros((0, problem.scenario.dim)), t0, "zero budget")
         lat = problem.lattice
         n, k = lat.mask.shape
-        src, slot = np.nonzero(lat.mask)
-        n_trans = int(lat.mask[lat.neighbors[src, slot]].sum())
+        if lat.start == lat.goal:
+            return _plan(problem, Status.SUCCESS, lat.points[[lat.start, lat.goal]], t0, "", extra={
+                "exact": True, "search_objective": 0.0, "transitions": 0, "lattice_nodes": lat.n_nodes,
+                "resolution": lat.resolution})
+        n_trans = _n_transitions(problem)
         exact = n_trans <= self.max_transitions
-        nodes, objective = (_edge_state_search if exact else _node_search)(problem)
+        nodes, objective = (_heading_state_search if exact else _node_search)(problem)
         if nodes is None:
             return _plan(problem, Status.NO_PATH, np.zeros((0, problem.scenario.dim)), t0,
                          "the goal is not reachable on the lattice (try a finer resolution or check the world)")
@@ -64,72 +67,70 @@ def _plan(problem: Problem, status: Status, path: np.ndarray, t0: float, message
                 wall_time_s=time.perf_counter() - t0, message=message, extra=extra, problem=problem)
 
 
-def _edge_state_search(problem: Problem):
-    """Dijkstra on the line graph: a state is a directed edge (u -> v), id = u * k + slot."""
+def _heading_state_search(problem: Problem):
+    """Dijkstra over (node, heading class) states: the turn objective depends only on the horizontal
+    headings of consecutive edges, so a state need not remember which edge it arrived by (the line
+    graph's states collapse onto these, with the same costs and a quarter or less of the transitions).
+
+    State ``node * H + h``: at ``node`` having arrived along an edge of heading class ``h`` (0: the
+    start, or a vertical edge, after which the next turn costs 0 as in the CostModel). Heading classes
+    and their turn/terminal tables are the colonies' (:class:`ColonyGraph`).
+    """
     lat = problem.lattice
-    n, k = lat.mask.shape
-    P = lat.points
-    e_obj = problem.edge_objective  # (n, k)
-    src, slot = np.nonzero(lat.mask)
-    dst = lat.neighbors[src, slot]
-    eid = src * k + slot
-    # Transitions e=(u->v) -> e'=(v->w) for every usable slot of v.
-    # A path ends at its first arrival at the goal (as an ant's walk does): no transition leaves an
-    # edge into the goal.
-    nxt_slot = np.nonzero(lat.mask[dst] & (dst != lat.goal)[:, None])  # rows index into edges, cols = slot'
-    e_from = eid[nxt_slot[0]]
-    v = dst[nxt_slot[0]]
-    e_to = v * k + nxt_slot[1]
-    w = lat.neighbors[v, nxt_slot[1]]
-    d_in = P[v] - P[src[nxt_slot[0]]]
-    d_out = P[w] - P[v]
-    theta = _angle_between(d_in[:, :2], d_out[:, :2])
-    weight = problem.turn_objective(theta) + e_obj[v, nxt_slot[1]]
-    S = n * k  # super source
-    T = n * k + 1  # super sink
-    s_slots = np.flatnonzero(lat.mask[lat.start])
-    rows = [e_from, np.full(s_slots.size, S)]
-    cols = [e_to, lat.start * k + s_slots]
-    vals = [weight, e_obj[lat.start, s_slots]]
+    g = ColonyGraph.of(problem)
+    n1, k = g.nbr.shape
+    n = n1 - 1
+    H = g.turn.shape[0]
+    usable = g.nbr[:n] < n
+    src, slot = np.nonzero(usable)
+    states = np.unique(np.append(g.nbr[src, slot] * H + g.heading[src, slot], lat.start * H))
+    # A path ends at its first arrival at the goal (as an ant's walk does): goal states are not expanded.
+    node, prev = np.divmod(states, H)
+    expand = node != lat.goal
+    s_idx, s_slot = np.nonzero(usable[node[expand]])
+    flat = node[expand][s_idx] * k + s_slot
+    hs = g.heading.ravel()[flat]
+    frm = states[expand][s_idx]
+    to = g.nbr.ravel()[flat] * H + hs
+    w = g.edge.ravel()[flat] + g.turn[prev[expand][s_idx], hs]
     # Terminal transitions. The attack term scores the course of the path's last segment *with
     # horizontal extent* (CostModel.final_course), which a vertical edge into the goal does not have.
     # So when an attack course is required, a path that finishes with a vertical run up or down the
-    # goal's column enters T from its last non-vertical edge, with the run's (unique) cost added.
+    # goal's column ends at the run's first node, from a horizontal heading, with the run's cost added.
     attack = problem.scenario.goal.attack_course_deg is not None
     run_cost, run_next = _goal_column(problem) if attack else ({lat.goal: 0.0}, {})
-    d_last = P[dst] - P[src]
-    horiz = np.linalg.norm(d_last[:, :2], axis=1) > 1e-12
-    if len(run_cost) > 1:  # a vertical edge never ends a path: the run's shortcut does
-        ends = np.isin(dst, np.fromiter(run_cost, dtype=np.int64)) & horiz
-    else:
-        ends = dst == lat.goal
-    if ends.any():
-        course = np.degrees(np.arctan2(d_last[ends, 0], d_last[ends, 1])) % 360.0
-        course = np.where(horiz[ends], course, np.nan)
-        rows.append(eid[ends])
-        cols.append(np.full(int(ends.sum()), T))
-        vals.append(problem.terminal_objective(course) + np.array([run_cost[int(v)] for v in dst[ends]]))
-    if lat.start in run_cost and lat.start != lat.goal and len(run_cost) > 1:  # straight up or down: no course
-        rows.append(np.array([S]))
+    column = np.fromiter(run_cost, dtype=np.int64)
+    ends = np.isin(node, column) & ((prev != 0) | (len(run_cost) == 1))
+    end_cost = g.terminal[prev[ends]] + np.array([run_cost[int(v)] for v in node[ends]])
+    T = n1 * H
+    rows, cols, vals = [frm, states[ends]], [to, np.full(int(ends.sum()), T)], [w, end_cost]
+    if lat.start in run_cost and len(run_cost) > 1:  # straight up or down the goal's column: no course
+        rows.append(np.array([lat.start * H]))
         cols.append(np.array([T]))
         vals.append(np.array([run_cost[lat.start]]))
     rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
-    if lat.start == lat.goal:
-        return np.array([lat.start, lat.goal]), 0.0
-    G = csr_matrix((vals + _TINY, (rows, cols)), shape=(n * k + 2, n * k + 2))
-    dist, pred = dijkstra(G, directed=True, indices=S, return_predecessors=True)
+    G = csr_matrix((vals + _TINY, (rows, cols)), shape=(T + 1, T + 1))
+    dist, pred = dijkstra(G, directed=True, indices=lat.start * H, return_predecessors=True)
     if not np.isfinite(dist[T]):
         return None, np.inf
-    chain = []
-    cur = pred[T]
-    while cur != S and cur >= 0:
-        chain.append(cur)
-        cur = pred[cur]
-    chain = chain[::-1]
-    nodes = [int(chain[0] // k)] + [int(lat.neighbors[c // k, c % k]) for c in chain] if chain else [lat.start]
+    chain = [int(pred[T])]
+    while chain[-1] != lat.start * H:
+        chain.append(int(pred[chain[-1]]))
+    nodes = [c // H for c in reversed(chain)]
     while nodes[-1] != lat.goal:  # the vertical run up or down the goal's column
         nodes.append(run_next[nodes[-1]])
-    return np.asarray(nodes), float(dist[T] - _TINY * (len(chain) + 1) + problem.objective_offset)
+    return np.asarray(nodes), float(dist[T] - _TINY * len(chain) + problem.objective_offset)
+
+
+def _n_transitions(problem: Problem) -> int:
+    """Transitions of the (node, heading) graph, without building it."""
+    g = ColonyGraph.of(problem)
+    n = g.nbr.shape[0] - 1
+    H = g.turn.shape[0]
+    usable = g.nbr[:n] < n
+    src, slot = np.nonzero(usable)
+    node = np.unique(np.append(g.nbr[src, slot] * H + g.heading[src, slot], problem.lattice.start * H)) // H
+    return int(usable.sum(1)[node[node != problem.lattice.goal]].sum())
 
 
 def _goal_column(problem: Problem) -> tuple[dict[int, float], dict[int, int]]:
