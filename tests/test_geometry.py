@@ -246,6 +246,27 @@ def test_union_sdf_cap_gradient():
     np.testing.assert_allclose(g, [[0, 0, 1], [1, 0, 0], [0, 1, 0], [0, 0, 1]], atol=1e-6)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_union_sdf_cap_over_many_shapes_is_exact_below_the_cap_and_a_lower_bound_above(dim):
+    # Enough shapes and points for the sorted-slab path; the reference is each shape's own exact SDF.
+    rng = np.random.default_rng(dim)
+    shapes = []
+    for k in range(30):
+        c = rng.uniform(0, 100, dim)
+        if k % 2:
+            shapes.append((Circle if dim == 2 else Sphere)(center=tuple(c), radius=float(rng.uniform(1, 5))))
+        else:
+            half = rng.uniform(1, 4, dim)
+            shapes.append(Box(min=tuple(c - half), max=tuple(c + half)))
+    pts = rng.uniform(-10, 110, size=(6000, dim))
+    exact = np.min([s.sdf(pts) for s in shapes], axis=0)
+    cap = 6.0
+    capped = union_sdf(shapes, pts, cap=cap)
+    below = exact < cap
+    np.testing.assert_allclose(capped[below], exact[below], atol=1e-12)
+    assert np.all(capped[~below] >= cap - 1e-12) and np.all(capped[~below] <= exact[~below] + 1e-12)
+
+
 # ---------------------------------------------------------------------------------------------
 # FCL against the analytic distances.
 

@@ -579,6 +579,8 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-_INF,
     p = np.asarray(points, dtype=float)
     out = np.full(len(p), _INF)
     dim = p.shape[1] if p.ndim == 2 else len(p)
+    if cap is not None and p.ndim == 2 and len(shapes) >= _SWEEP_MIN_SHAPES and len(p) >= _SWEEP_MIN_POINTS:
+        return _union_sdf_sweep(shapes, p, cap, zlim, out)
     for s in shapes:
         if cap is None or s._cheap:
             out = np.minimum(out, s.sdf(p))
@@ -599,6 +601,33 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-_INF,
         else:
             out = np.minimum(out, np.maximum(gap, cap))
     return out
+
+
+_SWEEP_MIN_SHAPES, _SWEEP_MIN_POINTS = 8, 4096  # below these the plain per-shape sweep is faster
+
+
+def _union_sdf_sweep(shapes, p: np.ndarray, cap: float, zlim, out: np.ndarray) -> np.ndarray:
+    """``union_sdf`` with ``cap`` for many shapes: the points sorted by x once, each shape evaluates
+    only the slab of points within ``cap`` of its bounding box in x, then in the other axes, so the
+    cost grows with the points near shapes rather than with points times shapes. Values above
+    ``cap`` are returned as ``cap``: a shape left out may be nearer than the ones evaluated, but
+    never nearer than ``cap``."""
+    order = np.argsort(p[:, 0], kind="stable")
+    xs = p[order, 0]
+    for s in shapes:
+        lo, hi = s.aabb(p.shape[1], zlim)
+        i0, i1 = np.searchsorted(xs, [lo[0] - cap, hi[0] + cap])
+        if i0 == i1:
+            continue
+        idx = order[i0:i1]
+        keep = np.ones(idx.size, bool)
+        for k in range(1, p.shape[1]):
+            c = p[idx, k]
+            keep &= (c >= lo[k] - cap) & (c <= hi[k] + cap)
+        idx = idx[keep]
+        if idx.size:
+            out[idx] = np.minimum(out[idx], s.sdf(p[idx]))
+    return np.minimum(out, cap, out=out)
 
 
 def sdf_gradient(shapes, points: np.ndarray, h: float = 1e-6) -> np.ndarray:
