@@ -222,14 +222,17 @@ class CostModel:
         viol[:, 1] = depth_n / inf
         if s.dim == 3:
             viol[:, 3] = self.climb_violation(seg)
-            band = s.vehicle.altitude
-            if band is not None:
-                agl = s.altitude_agl(cpts)
-                exc = np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
+            if s.vehicle.altitude is not None:
                 ex = np.zeros(m)
-                np.maximum.at(ex, seg_all, exc)
+                np.maximum.at(ex, seg_all, self._altitude_excursion(cpts))
                 viol[:, 4] = ex
         return raw, viol
+
+    def _altitude_excursion(self, pts: np.ndarray) -> np.ndarray:
+        """Height above ground outside the altitude band, as a fraction of the band's width (3D, band set)."""
+        band = self.scenario.vehicle.altitude
+        agl = self.scenario.altitude_agl(pts)
+        return np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
 
     def climb_violation(self, seg: np.ndarray) -> np.ndarray:
         """Flight-path angle beyond the climb or dive limit (rad) of each 3D segment vector, (m,)."""
@@ -246,10 +249,8 @@ class CostModel:
         cap = self.influence + r
         out[:, 0] = np.maximum(0.0, r - s.obstacle_sdf(pts, cap)) / self.influence
         out[:, 1] = np.maximum(0.0, r - s.no_fly_sdf(pts, cap)) / self.influence
-        band = s.vehicle.altitude if s.dim == 3 else None
-        if band is not None:
-            agl = s.altitude_agl(pts)
-            out[:, 4] = np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
+        if s.dim == 3 and s.vehicle.altitude is not None:
+            out[:, 4] = self._altitude_excursion(pts)
         return out
 
     def _threat_field(self, pts: np.ndarray) -> np.ndarray:

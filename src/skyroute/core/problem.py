@@ -56,11 +56,11 @@ class Problem:
 
     @cached_property
     def edge_raw(self) -> tuple[np.ndarray, np.ndarray]:
-        """Raw per-edge terms (n, k, 7) and violations (n, k, 6), computed once per undirected edge."""
+        """Raw terms (m, 7) and violations (m, 6) of the lattice's directed edges, in ``np.nonzero(mask)`` order."""
         if "edge_raw" in self._memo:
             return self._memo["edge_raw"]
         lat = self.lattice
-        n, k = lat.mask.shape
+        n = lat.n_nodes
         src, slot = np.nonzero(lat.mask)
         dst = lat.neighbors[src, slot]
         # Every term but the climb excess is the same both ways along an edge, and the endpoints are
@@ -74,22 +74,17 @@ class Problem:
         v = np.maximum(v, np.maximum(at_node[src], at_node[dst]))
         if P.shape[1] == 3:
             v[:, 3] = self.cost.climb_violation(P[dst] - P[src])
-        raw = np.zeros((n, k, 7))
-        viol = np.zeros((n, k, 6))
-        raw[src, slot], viol[src, slot] = r, v
-        return raw, viol
+        return r, v
 
     @cached_property
     def edge_objective(self) -> np.ndarray:
         """(n, k) additive objective of each directed edge (inf where the edge is absent)."""
         raw, viol = self.edge_raw
-        nz = self.cost.normalizer
-        w = self.cost.weights.as_array()
-        scales = nz.scales()
-        coef = w / scales
+        coef = self.cost.weights.as_array() / self.cost.normalizer.scales()
         coef[1] = coef[6] = 0.0  # turn and attack are not per-edge
-        out = raw @ coef + self.cost.penalty_weight * viol.sum(axis=2)
-        return np.where(self.lattice.mask, out, np.inf)
+        out = np.full(self.lattice.mask.shape, np.inf)
+        out[self.lattice.mask] = raw @ coef + self.cost.penalty_weight * viol.sum(axis=1)
+        return out
 
     @property
     def objective_offset(self) -> float:
