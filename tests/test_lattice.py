@@ -260,6 +260,17 @@ def test_final_vertical_run_is_scored_like_the_cost_model():
         assert plan.cost.normalized["attack"] == 0.0  # it arrives heading north (or climbs after heading north)
 
 
+def test_too_large_a_heading_graph_falls_back_to_the_turn_blind_node_search():
+    # Length only: turns cost nothing, so the node search's optimum is the exact one, flagged inexact all the same.
+    s = skyroute.load_scenario(EXAMPLES / "paper_2d.toml")
+    problem = Problem.build(s, resolution=1.0, weights=Weights(length=1))
+    exact = LatticeSearch().plan(problem)
+    blind = LatticeSearch(max_transitions=10).plan(problem)
+    assert exact.extra["exact"] and not blind.extra["exact"]
+    assert blind.extra["transitions"] == exact.extra["transitions"] > 10
+    assert round(blind.length, 4) == round(exact.length, 4) == 31.2132
+
+
 @pytest.mark.parametrize("name, res, want", [("paper_2d", 1.0, 31.2132), ("bug2_wall", 1.0, 138.9533)])
 def test_length_only_optima_match_reference(name, res, want):
     s = skyroute.load_scenario(EXAMPLES / f"{name}.toml")

@@ -39,14 +39,14 @@ class LatticeSearch(Planner):
         if term.max_iterations == 0 or (term.time_limit_s is not None and term.time_limit_s <= 0):
             return _plan(problem, Status.TIMEOUT, np.zeros((0, problem.scenario.dim)), t0, "zero budget")
         lat = problem.lattice
-        n, k = lat.mask.shape
         if lat.start == lat.goal:
             return _plan(problem, Status.SUCCESS, lat.points[[lat.start, lat.goal]], t0, "", extra={
                 "exact": True, "search_objective": 0.0, "transitions": 0, "lattice_nodes": lat.n_nodes,
                 "resolution": lat.resolution})
-        n_trans = _n_transitions(problem)
+        nodes, objective, n_trans = _heading_state_search(problem, self.max_transitions)
         exact = n_trans <= self.max_transitions
-        nodes, objective = (_heading_state_search if exact else _node_search)(problem)
+        if not exact:
+            nodes, objective = _node_search(problem)
         if nodes is None:
             return _plan(problem, Status.NO_PATH, np.zeros((0, problem.scenario.dim)), t0,
                          "the goal is not reachable on the lattice (try a finer resolution or check the world)")
@@ -67,14 +67,16 @@ def _plan(problem: Problem, status: Status, path: np.ndarray, t0: float, message
                 wall_time_s=time.perf_counter() - t0, message=message, extra=extra, problem=problem)
 
 
-def _heading_state_search(problem: Problem):
+def _heading_state_search(problem: Problem, max_transitions: int):
     """Dijkstra over (node, heading class) states: the turn objective depends only on the horizontal
     headings of consecutive edges, so a state need not remember which edge it arrived by (the line
     graph's states collapse onto these, with the same costs and a quarter or less of the transitions).
 
     State ``node * H + h``: at ``node`` having arrived along an edge of heading class ``h`` (0: the
     start, or a vertical edge, after which the next turn costs 0 as in the CostModel). Heading classes
-    and their turn/terminal tables are the colonies' (:class:`ColonyGraph`).
+    and their turn/terminal tables are the colonies' (:class:`ColonyGraph`). Returns ``(nodes,
+    objective, transitions)``; nodes None when the goal is unreachable or the graph would have more
+    than ``max_transitions`` transitions (it is then not built).
     """
     lat = problem.lattice
     g = ColonyGraph.of(problem)
@@ -87,6 +89,9 @@ def _heading_state_search(problem: Problem):
     # A path ends at its first arrival at the goal (as an ant's walk does): goal states are not expanded.
     node, prev = np.divmod(states, H)
     expand = node != lat.goal
+    n_trans = int(usable.sum(1)[node[expand]].sum())
+    if n_trans > max_transitions:
+        return None, np.inf, n_trans
     s_idx, s_slot = np.nonzero(usable[node[expand]])
     flat = node[expand][s_idx] * k + s_slot
     hs = g.heading.ravel()[flat]
@@ -112,25 +117,14 @@ def _heading_state_search(problem: Problem):
     G = csr_matrix((vals + _TINY, (rows, cols)), shape=(T + 1, T + 1))
     dist, pred = dijkstra(G, directed=True, indices=lat.start * H, return_predecessors=True)
     if not np.isfinite(dist[T]):
-        return None, np.inf
+        return None, np.inf, n_trans
     chain = [int(pred[T])]
     while chain[-1] != lat.start * H:
         chain.append(int(pred[chain[-1]]))
     nodes = [c // H for c in reversed(chain)]
     while nodes[-1] != lat.goal:  # the vertical run up or down the goal's column
         nodes.append(run_next[nodes[-1]])
-    return np.asarray(nodes), float(dist[T] - _TINY * len(chain) + problem.objective_offset)
-
-
-def _n_transitions(problem: Problem) -> int:
-    """Transitions of the (node, heading) graph, without building it."""
-    g = ColonyGraph.of(problem)
-    n = g.nbr.shape[0] - 1
-    H = g.turn.shape[0]
-    usable = g.nbr[:n] < n
-    src, slot = np.nonzero(usable)
-    node = np.unique(np.append(g.nbr[src, slot] * H + g.heading[src, slot], problem.lattice.start * H)) // H
-    return int(usable.sum(1)[node[node != problem.lattice.goal]].sum())
+    return np.asarray(nodes), float(dist[T] - _TINY * len(chain) + problem.objective_offset), n_trans
 
 
 def _goal_column(problem: Problem) -> tuple[dict[int, float], dict[int, int]]:
