@@ -1,7 +1,7 @@
-"""Refinement: warm start (ACA plan, else the lattice optimum) vs cold start (straight line), same NLP.
+"""Refinement as a user meets it: first call in a fresh process and re-solve, on example and random worlds.
 
-Per world: verified success, IPOPT iterations, solve and wall time, final cost and length; for 2D
-worlds with length-only weights, the ratio of the refined length to the exact visibility-graph
+Per world: status, first-call and re-solve wall/CPU time, IPOPT iterations, corridor rounds, weighted
+cost before and after; for 2D worlds with length-only weights, the ratio of the refined length to the exact visibility-graph
 shortest path (shapely, obstacles and no-fly zones inflated by the vehicle radius; round shapes
 bracketed by inscribed and circumscribed polygons, so the true optimum lies in [lower, upper] and the
 ratio is taken against the lower bound, the conservative side).
@@ -10,14 +10,12 @@ ratio is taken against the lower bound, the conservative side).
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 
 import skyroute
 from skyroute.core.geometry import Annulus, Box, Circle, Ellipsoid, Prism
-from skyroute.refine.pipeline import RefineStatus
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 LENGTH_ONLY = skyroute.Weights(length=1)
@@ -105,96 +103,96 @@ def visibility_shortest(scenario: skyroute.Scenario, *, upper: bool) -> float:
 # ---- runs -------------------------------------------------------------------------------------
 
 
-def _worlds(quick: bool) -> list[tuple[str, skyroute.Scenario]]:
-    out = [(name, skyroute.load_scenario(EXAMPLES / f"{name}.toml")) for name in ("paper_2d", "bug2_wall", "paper_3d")]
-    try:
-        from benchmarks.worlds import random_world_2d, random_world_3d
-    except ImportError:  # pragma: no cover - the generators ship with the benchmarks
-        random_world_2d = random_world_3d = None
-    if random_world_2d is not None:
-        out += [(f"random_2d_{k}", random_world_2d(k)) for k in range(2 if quick else 6)]
-        out += [(f"random_3d_{k}", random_world_3d(k)) for k in range(1 if quick else 3)]
-    return out
+EXAMPLE_WORLDS = ("paper_2d", "bug2_wall", "shapes_2d", "paper_3d", "shapes_3d", "mesh_box")
 
 
-def _timed(fn, repeats: int):
-    walls, cpus, out = [], [], None
-    for _ in range(repeats):
-        t, c = time.perf_counter(), time.process_time()
-        out = fn()
-        walls.append(time.perf_counter() - t)
-        cpus.append(time.process_time() - c)
-    return float(np.median(walls)), float(np.median(cpus)), out
+def _specs(quick: bool) -> list[dict]:
+    n2, n3, n_len = (4, 2, 3) if quick else (30, 10, 12)
+    specs = [{"world": w, "weights": "paper"} for w in EXAMPLE_WORLDS]
+    specs += [{"world": w, "weights": "length"} for w in ("paper_2d", "bug2_wall")]
+    specs += [{"world": f"random_2d_{k}", "weights": "paper"} for k in range(n2)]
+    specs += [{"world": f"random_2d_{k}", "weights": "length"} for k in range(n_len)]
+    specs += [{"world": f"random_3d_{k}", "weights": "paper"} for k in range(n3)]
+    return specs
 
 
-def _row(name, scenario, mode, traj, wall, cpu, plan):
-    ok = traj.status is RefineStatus.SUCCESS and traj.verification.ok
-    return {"world": name, "dim": scenario.dim, "start": mode, "planner": plan.planner, "N": len(traj.waypoints),
-            "status": traj.status.value, "verified success": ok, "iterations": traj.report.iterations,
-            "rounds": traj.report.rounds, "ipopt s": round(traj.report.solve_time_s, 4),
-            "wall s": round(wall, 4), "cpu s": round(cpu, 4), "length": round(traj.length, 4),
-            "cost": round(traj.report.cost_after.total, 6), "plan length": round(plan.length, 4),
-            "max turn deg": round(traj.verification.max_turn_deg, 3),
-            "max climb deg": round(traj.verification.max_climb_deg, 3)}
+def _fresh(spec: dict) -> dict:
+    """Run one spec in a fresh interpreter (what a CLI user meets), returning its row."""
+    import json
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.refine_worker", json.dumps(spec)], cwd=root,
+                          capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        return {"world": spec["world"], "weights": spec["weights"], "status": "ERROR", "message": tail[:160]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _median(values):
+    return float(np.median(values)) if values else float("nan")
 
 
 def run(quick: bool = False) -> dict:
-    repeats = 1 if quick else 3
-    planner = "aca" if "aca" in skyroute.planners() else "lattice"
-    rows, lengths = [], []
-    for name, scenario in _worlds(quick):
-        plan = skyroute.plan(scenario, planner, weights=LENGTH_ONLY, seed=0)
-        if not plan:
-            plan = skyroute.plan(scenario, "lattice", weights=LENGTH_ONLY)
-        skyroute.refine(plan)  # build and cache the structure: the timings are of re-solves
-        wall, cpu, warm = _timed(lambda plan=plan: skyroute.refine(plan), repeats)
-        rows.append(_row(name, scenario, "warm", warm, wall, cpu, plan))
-        skyroute.refine(plan, cold_start=True)
-        wall, cpu, cold = _timed(lambda plan=plan: skyroute.refine(plan, cold_start=True), 1)
-        rows.append(_row(name, scenario, "cold", cold, wall, cpu, plan))
-        if scenario.dim == 2:
-            lower = visibility_shortest(scenario, upper=False)
-            upper = visibility_shortest(scenario, upper=True)
-            lengths.append({"world": name, "visibility lower": round(lower, 4), "visibility upper": round(upper, 4),
-                            "reference": REFERENCE_VISIBILITY.get(name), "plan length": round(plan.length, 4),
-                            "refined length": round(warm.length, 4), "ratio (refined / lower)": round(warm.length / lower, 6),
-                            "verified": warm.verification.ok})
-    warm = [r for r in rows if r["start"] == "warm"]
-    cold = [r for r in rows if r["start"] == "cold"]
-    both = [(w, c) for w, c in zip(warm, cold, strict=True) if w["verified success"] and c["verified success"]]
-    med_w = float(np.median([w["iterations"] for w, _ in both])) if both else float("nan")
-    med_c = float(np.median([c["iterations"] for _, c in both])) if both else float("nan")
-    ratio_max = max((r["ratio (refined / lower)"] for r in lengths), default=float("nan"))
-    p3 = next((r for r in warm if r["world"] == "paper_3d"), None)
-    t2 = [r["wall s"] for r in warm if r["dim"] == 2 and r["N"] == 40]
-    t3 = [r["wall s"] for r in warm if r["dim"] == 3 and r["N"] == 60]
-    c2 = [r["cpu s"] for r in warm if r["dim"] == 2 and r["N"] == 40]
-    c3 = [r["cpu s"] for r in warm if r["dim"] == 3 and r["N"] == 60]
-    ref_ok = all(r["reference"] is None or abs(r["visibility lower"] - r["reference"]) < 2e-3 * r["reference"]
-                 or abs(r["visibility upper"] - r["reference"]) < 2e-3 * r["reference"] for r in lengths)
-    warm_rate = sum(r["verified success"] for r in warm) / max(len(warm), 1)
-    cold_rate = sum(r["verified success"] for r in cold) / max(len(cold), 1)
-    p3_ok = p3 is not None and p3["verified success"] and p3["length"] <= OMPL_PAPER_3D
+    rows = [_fresh(spec) for spec in _specs(quick)]
+    lengths = []
+    for r in rows:
+        if r.get("weights") != "length" or r.get("dim") != 2 or "length" not in r:
+            continue
+        from benchmarks.refine_worker import _world
+
+        scenario = _world(r["world"])
+        lower = visibility_shortest(scenario, upper=False)
+        lengths.append({"world": r["world"], "visibility lower": round(lower, 4),
+                        "reference": REFERENCE_VISIBILITY.get(r["world"]), "refined length": r["length"],
+                        "ratio": round(r["length"] / lower, 6), "status": r["status"]})
+    ex = [r for r in rows if r["world"] in EXAMPLE_WORLDS]
+    rnd2 = [r for r in rows if r["world"].startswith("random_2d") and r["weights"] == "paper"]
+    rnd3 = [r for r in rows if r["world"].startswith("random_3d")]
+    ok = [r for r in rows if "first call s" in r]
+
+    def rate(rs):
+        return sum(bool(r.get("success")) for r in rs) / max(len(rs), 1)
+
+    f2 = [r["first call s"] for r in ok if r["dim"] == 2]
+    f3 = [r["first call s"] for r in ok if r["dim"] == 3]
+    r2 = [r["re-solve s"] for r in ok if r["dim"] == 2]
+    r3 = [r["re-solve s"] for r in ok if r["dim"] == 3]
+    worse = [r["world"] for r in ok if r["status"] == "SUCCESS" and r["cost after"] > r["cost before"] * (1 + 1e-9)]
+    unsafe = [r["world"] for r in rows if r.get("usable") is False and r.get("status") in ("SUCCESS",)]
+    rnd_len = [x for x in lengths if x["world"].startswith("random")]
+    within = sum(x["ratio"] <= 1.005 for x in rnd_len) / max(len(rnd_len), 1)
+    paper_len = {x["world"]: x["ratio"] for x in lengths if not x["world"].startswith("random")}
+    p3 = next((r for r in ok if r["world"] == "paper_3d"), None)
     targets = [
-        {"target": "warm start: 100% verified success", "measured": f"{warm_rate:.0%} (cold start {cold_rate:.0%})",
-         "met": warm_rate == 1.0},
-        {"target": "warm IPOPT iterations <= 0.5 x cold (median where both succeed)",
-         "measured": f"{med_w:.0f} vs {med_c:.0f} over {len(both)} worlds", "met": bool(both) and med_w <= 0.5 * med_c},
-        {"target": "length-only 2D: refined <= 1.002 x visibility optimum (vs its lower bound)",
-         "measured": f"max ratio {ratio_max:.5f}", "met": ratio_max <= 1.002},
-        {"target": f"paper_3d <= {OMPL_PAPER_3D:.0f} m meeting turn/climb limits",
-         "measured": f"{p3['length']:.1f} m, turn {p3['max turn deg']:.1f} deg, climb {p3['max climb deg']:.1f} deg" if p3 else "n/a",
-         "met": p3_ok},
-        {"target": "refinement time median, 2D / 40 waypoints <= 0.2 s",
-         "measured": f"{np.median(t2):.3f} s wall ({np.median(c2):.3f} s CPU)" if t2 else "n/a",
-         "met": bool(t2) and float(np.median(t2)) <= 0.2},
-        {"target": "refinement time median, 3D / 60 waypoints <= 0.5 s",
-         "measured": f"{np.median(t3):.3f} s wall ({np.median(c3):.3f} s CPU)" if t3 else "n/a",
-         "met": bool(t3) and float(np.median(t3)) <= 0.5},
-        {"target": "visibility-graph reference reproduces paper_2d 29.2928 / bug2_wall 129.6080",
-         "measured": ", ".join(f"{r['world']} [{r['visibility lower']}, {r['visibility upper']}]" for r in lengths
-                               if r["reference"] is not None), "met": ref_ok},
+        {"target": "SUCCESS on every example world (Paper A weights)",
+         "measured": ", ".join(f"{r['world']} {r['status']}" for r in ex), "met": rate(ex) == 1.0},
+        {"target": "SUCCESS on >= 98% of random 2D worlds (100 m, 20-40 circles and boxes)",
+         "measured": f"{rate(rnd2):.0%} of {len(rnd2)}", "met": rate(rnd2) >= 0.98},
+        {"target": "SUCCESS on >= 98% of random 3D worlds (cones, cylinders, spheres)",
+         "measured": f"{rate(rnd3):.0%} of {len(rnd3)}", "met": rate(rnd3) >= 0.98},
+        {"target": "no output marked SUCCESS that fails verification", "measured": f"{len(unsafe)} such",
+         "met": not unsafe},
+        {"target": "first call (fresh process, build included), 2D: median <= 0.5 s, worst <= 3 s",
+         "measured": f"median {_median(f2):.2f} s, worst {max(f2, default=float('nan')):.2f} s over {len(f2)}",
+         "met": bool(f2) and _median(f2) <= 0.5 and max(f2) <= 3.0},
+        {"target": "first call, 3D: median <= 1.5 s (paper_3d), worst <= 5 s",
+         "measured": f"median {_median(f3):.2f} s, worst {max(f3, default=float('nan')):.2f} s over {len(f3)}; "
+                     f"paper_3d {p3['first call s'] if p3 else float('nan'):.2f} s",
+         "met": bool(f3) and _median(f3) <= 1.5 and max(f3) <= 5.0},
+        {"target": "re-solve in a warm process: median <= 0.1 s 2D, <= 0.3 s 3D",
+         "measured": f"2D {_median(r2):.2f} s, 3D {_median(r3):.2f} s", "met": _median(r2) <= 0.1 and _median(r3) <= 0.3},
+        {"target": "refined weighted cost <= the discrete plan's whenever SUCCESS (else a labelled fallback)",
+         "measured": f"{len(worse)} SUCCESS above the plan", "met": not worse},
+        {"target": "length-only: refined <= 1.005 x visibility optimum on >= 90% of random 2D worlds",
+         "measured": f"{within:.0%} of {len(rnd_len)}", "met": within >= 0.9},
+        {"target": "length-only: <= 1.002 x on paper_2d and bug2_wall",
+         "measured": ", ".join(f"{k} {v:.5f}" for k, v in paper_len.items()),
+         "met": bool(paper_len) and all(v <= 1.002 for v in paper_len.values())},
     ]
-    return {"description": __doc__.strip().splitlines()[0] + f" Planner: {planner} (seed 0), weights: length only; "
-            "times are medians of re-solves with the structure cached (first build excluded).",
-            "targets": targets, "tables": {"warm vs cold": rows, "length vs visibility optimum (2D)": lengths}}
+    return {"description": __doc__.strip().splitlines()[0] + " Every row is a fresh process: `first call` is the "
+            "first refine() (CasADi/OSQP import, model build, corridor rounds, verification); `re-solve` repeats it "
+            "with the model cached.", "targets": targets,
+            "tables": {"refinement per world": rows, "length vs visibility optimum (2D, length-only)": lengths}}

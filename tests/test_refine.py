@@ -142,7 +142,7 @@ def test_mesh_obstacle_uses_fcl_half_space_cuts():
     plan = _plan(scenario, resolution=10.0)
     traj = skyroute.refine(plan)
     assert traj.status is RefineStatus.SUCCESS, traj.report.message
-    assert traj.report.extra["cuts"] > 0
+    assert traj.report.extra["planes"] > 0  # the mesh's separating planes
     _assert_meets_limits(scenario, traj)
     # From the straight line, which crosses the mesh, the loop has to re-linearise (or report failure).
     cold = skyroute.refine(plan, cold_start=True)
@@ -189,12 +189,12 @@ def test_pruned_constraints_come_back_when_the_path_goes_there(monkeypatch):
     import skyroute.refine.pipeline as pipeline
 
     # No shape is within reach of the initial path, so the first solution cuts through the circle;
-    # verification finds it and the model is rebuilt with the circle's exact constraints.
+    # verification finds it, the circle is pinned to the segments that entered it, and the loop goes on.
     monkeypatch.setattr(pipeline, "REACH_SPACINGS", -10.0)
     scenario = _scenario()
     traj = skyroute.refine(_plan(scenario))
     assert traj.status is RefineStatus.SUCCESS, traj.report.message
-    assert traj.report.extra["rebuilds"] >= 1
+    assert traj.report.extra["pinned"] >= 1
     _assert_meets_limits(scenario, traj)
 
 
@@ -212,7 +212,7 @@ def test_ipopt_failure_falls_back_to_a_verified_stage():
 
 
 def test_verification_failure_falls_back(monkeypatch):
-    import skyroute.refine.nlp as nlp
+    import skyroute.refine.loop as nlp
 
     real = nlp.verify
 
@@ -226,7 +226,7 @@ def test_verification_failure_falls_back(monkeypatch):
     scenario = _scenario()
     traj = skyroute.refine(_plan(scenario))
     assert traj.status in (RefineStatus.FALLBACK_SMOOTH, RefineStatus.FALLBACK_RESAMPLED, RefineStatus.FALLBACK_DISCRETE)
-    assert "verification failed" in traj.report.message and "injected" in traj.report.message
+    assert "did not verify" in traj.report.message and "injected" in traj.report.message
     assert traj.verification.ok  # the fallback itself passed the real verifier
 
 
@@ -241,7 +241,7 @@ def test_unreachable_attack_course_is_infeasible_and_named():
 
 def test_no_stage_marked_success_when_it_violates(monkeypatch):
     # Every stage's path violates an (injected) limit: the result must not be usable.
-    import skyroute.refine.nlp as nlp
+    import skyroute.refine.loop as nlp
     import skyroute.refine.pipeline as pipeline
 
     def failing(scenario, path, world=None, tolerances=None):

@@ -8,6 +8,7 @@ traceback).
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -88,10 +89,13 @@ def plan(
     iterations: int | None = typer.Option(None, help="iteration budget of the colonies"),
     weights: Path | None = typer.Option(None, help="AHP judgments file giving the seven weights"),
     refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
+    time_limit: float = typer.Option(10.0, "--time-limit", help="wall-time budget of refinement (s), model build included"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
 ) -> None:
     """Plan a global path (and refine it); writes plan.json (and trajectory.json)."""
+    if not (math.isfinite(time_limit) and time_limit > 0):
+        _fail(f"--time-limit: must be a number of seconds > 0, got {time_limit!r}")
     from .core.api import plan as make_plan
     from .core.plan import Termination
     from .core.planners import REGISTRY
@@ -117,8 +121,9 @@ def plan(
     if refine:
         from .refine import refine as do_refine
 
-        with err_console.status("refining..."):
-            traj = do_refine(result)
+        with err_console.status("refining...") as status:
+            traj = do_refine(result, time_limit=time_limit,
+                             progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
         tdata = traj.to_dict()
         tdata["scenario_file"] = str(Path(file).resolve())
         _write_json(out / "trajectory.json", tdata)

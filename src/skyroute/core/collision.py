@@ -229,6 +229,22 @@ def mesh_unsigned_distance(mesh: Mesh, points: np.ndarray) -> np.ndarray:
     return out
 
 
+def capsule_object(a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:
+    """FCL capsule of ``radius`` (m) along segment a-b (2D points are lifted to z = 0): its swept volume."""
+    a, b = (np.r_[np.asarray(v, float), 0.0] if len(v) == 2 else np.asarray(v, float) for v in (a, b))
+    axis = b - a
+    length = float(np.linalg.norm(axis))
+    if length < 1e-12:
+        return fcl.CollisionObject(fcl.Sphere(max(radius, 0.0)), fcl.Transform(a))
+    z = axis / length
+    # Rotation taking +z (FCL's capsule axis) onto the segment direction.
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    rot = np.column_stack([x, np.cross(z, x), z])
+    return fcl.CollisionObject(fcl.Capsule(radius, length), fcl.Transform(rot, 0.5 * (a + b)))
+
+
 @dataclass(frozen=True)
 class Hit:
     """The first thing a segment touches: segment index, group ('obstacles' | 'no_fly' | 'terrain'), index, label."""
@@ -380,19 +396,7 @@ class CollisionWorld:
         return min(d + eps, 0.0), res.nearest_points[0]
 
     def _capsule(self, a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:
-        a, b = self._lift(a), self._lift(b)
-        axis = b - a
-        length = float(np.linalg.norm(axis))
-        if length < 1e-12:
-            return fcl.CollisionObject(fcl.Sphere(radius), fcl.Transform(a))
-        z = axis / length
-        # Rotation taking +z (FCL's capsule axis) onto the segment direction.
-        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        x = np.cross(helper, z)
-        x /= np.linalg.norm(x)
-        y = np.cross(z, x)
-        rot = np.column_stack([x, y, z])
-        return fcl.CollisionObject(fcl.Capsule(radius, length), fcl.Transform(rot, 0.5 * (a + b)))
+        return capsule_object(self._lift(a), self._lift(b), radius)
 
     def segment_hits(self, a: np.ndarray, b: np.ndarray, radius: float | None = None) -> list[int]:
         """Indices of the shapes that the capsule swept by ``radius`` (default: vehicle radius) along a-b touches."""

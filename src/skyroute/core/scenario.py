@@ -140,6 +140,11 @@ class Terrain(_Model):
             self._grid = (x, y, z)
         return self
 
+    @property
+    def grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The heightmap ``(x (nx,), y (ny,), z (ny, nx))`` in metres, or None for analytic hills only."""
+        return self._grid
+
     def height(self, xy: np.ndarray) -> np.ndarray:
         """Ground height (m) at points ``xy`` (n, >=2)."""
         xy = np.asarray(xy, float).reshape(-1, np.asarray(xy).shape[-1])[:, :2]

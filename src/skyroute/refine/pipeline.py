@@ -29,11 +29,13 @@ from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, 
 STAGES: tuple[str, ...] = ("resample", "smooth", "nlp")
 DEFAULT_WAYPOINTS = {2: 40, 3: 60}
 MARGIN_FRACTION = 2.5e-4
-REACH_SPACINGS = 2.0
-MAX_REBUILDS = 3
-"""Rebuilds with added analytic constraints when a solution enters a shape pruned near it."""
-"""A shape's constraints are kept on samples within this many mean spacings of it (plus the ramp influence)."""
 """Default margin: this fraction of the largest horizontal extent (paper_2d 5 mm, paper_3d 2.5 m)."""
+REACH_SPACINGS = 2.0
+"""A piece gets a segment's slot within this many mean spacings of it (plus the ramp influence)."""
+MAX_ROUNDS = 30
+"""Bound on corridor rounds (IPOPT solves); the loop normally converges in a handful."""
+TIME_LIMIT_S = 10.0
+"""Default wall-time budget of one ``refine`` call (s), model build included."""
 
 
 class RefineStatus(enum.StrEnum):
@@ -196,7 +198,22 @@ def default_margin(scenario: Scenario) -> float:
     return MARGIN_FRACTION * float(np.max(ext))
 
 
-def _check_options(n_waypoints, stages, max_rounds, margin) -> tuple[str, ...]:
+def _progress(progress, stage: str, message: str) -> None:
+    if progress is not None:
+        progress(stage, message)
+
+
+def _cached(setup) -> bool:
+    from .model import _CACHE
+
+    return setup.key in _CACHE
+
+
+def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple[str, ...]:
+    if isinstance(time_limit, bool) or not isinstance(time_limit, int | float) or not math.isfinite(time_limit) \
+            or time_limit <= 0:
+        raise ValueError(f"The 'time_limit' parameter of refine must be a float in the range (0, inf) seconds. "
+                         f"Got {time_limit!r} instead.")
     if n_waypoints is not None and (not isinstance(n_waypoints, int | np.integer) or isinstance(n_waypoints, bool)
                                     or n_waypoints < 3):
         raise ValueError(f"The 'n_waypoints' parameter of refine must be an int in the range [3, inf). Got {n_waypoints!r} instead.")
@@ -251,8 +268,9 @@ def precheck(scenario: Scenario, l_min: float) -> str | None:
 
 
 def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...] = STAGES,
-           ipopt_options: dict | None = None, cold_start: bool = False, max_rounds: int = 4,
-           margin: float | None = None, tolerances: Tolerances | None = None) -> Trajectory:
+           ipopt_options: dict | None = None, cold_start: bool = False, max_rounds: int = MAX_ROUNDS,
+           margin: float | None = None, tolerances: Tolerances | None = None, time_limit: float = TIME_LIMIT_S,
+           progress=None) -> Trajectory:
     """Refine a discrete plan into a verified, flyable trajectory.
 
     Parameters
@@ -264,18 +282,23 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     stages : tuple of str
         Ordered subset of ``("resample", "smooth", "nlp")`` starting with ``"resample"``.
     ipopt_options : dict, optional
-        IPOPT options over :data:`skyroute.refine.nlp.IPOPT_DEFAULTS` (e.g. ``max_iter``, ``tol``,
+        IPOPT options over :data:`skyroute.refine.model.IPOPT_DEFAULTS` (e.g. ``max_iter``, ``tol``,
         ``print_level``).
     cold_start : bool
         Start the NLP from the straight start-goal line instead of the smoothed plan (benchmarks);
         the resample and smooth stages are then skipped, the discrete plan stays as the fallback.
     max_rounds : int
-        Bound on NLP solves in the FCL cut loop.
+        Bound on NLP solves in the corridor loop (each re-linearises the separating planes).
     margin : float, optional
         Clearance (m) beyond the vehicle radius that pruning, smoothing and the NLP keep; default
         :func:`default_margin`.
     tolerances : Tolerances, optional
         Verification slack.
+    time_limit : float, s
+        Wall-time budget of the whole call, model build included; when it runs out the best verified
+        stage so far is returned (a FALLBACK_* status whose message says so).
+    progress : callable, optional
+        ``progress(stage, message)`` is called as the stages run (the CLI shows it).
 
     Returns
     -------
@@ -292,7 +315,8 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         An option is out of range.
     """
     t_start = time.perf_counter()
-    stages = _check_options(n_waypoints, stages, max_rounds, margin)
+    stages = _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
+    deadline = t_start + float(time_limit)
     problem = getattr(plan, "problem", None)
     if problem is None:
         raise SolverError("the plan has no problem attached (scenario, world, cost); plan it with skyroute.plan()")
@@ -324,7 +348,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     start_path = None
     if not cold_start:
         t0 = time.perf_counter()
-        pruned = prune(plan.waypoints, world, margin=2.0 * margin)
+        pruned = prune(plan.waypoints, world, margin=2.0 * margin, cost=cost)
         lead = max(s_min, _length(pruned) / (n - 1))
         pruned = with_courses(pruned, world, lead=lead, margin=2.0 * margin)
         resampled = resample(pruned, n, min_spacing=s_min)
@@ -339,8 +363,11 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
             t0 = time.perf_counter()
             sm = smooth(scenario, resampled, margin=margin)
             if sm.ok:
-                record("smooth", sm.waypoints, f"OSQP: {sm.status}, {sm.iterations} iterations", t0)
-                start_path = sm.waypoints
+                rec = record("smooth", sm.waypoints, f"OSQP: {sm.status}, {sm.iterations} iterations", t0)
+                # Smoothing is geometric: where the weights keep the plan away from shapes on purpose it
+                # can raise the cost, and the NLP then starts in a worse basin than the resampled plan's.
+                if rec.cost.total <= records[-2].cost.total:
+                    start_path = sm.waypoints
     else:
         start_path = straight_line(scenario, n)
 
@@ -354,63 +381,43 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         infeasible, binding = True, reason
         nlp_message = f"infeasible request: {reason}"
     elif "nlp" in stages:
-        from .nlp import SAMPLES, TURN_FORMS, analytic_pieces, model_for, optimise, select_pairs
+        from .loop import Setup, optimise
 
         t0 = time.perf_counter()
-        # Constraints near the initial path only; a shape's come back (rebuild) if the path goes there.
-        ramps = cost.weights.obstacle > 0 or cost.weights.no_fly > 0  # the ramps see shapes within `influence`
-        reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + scenario.vehicle.radius + margin
-        pieces = analytic_pieces(scenario)[0]
-        pairs = select_pairs(scenario, pieces, start_path, SAMPLES, reach)
-        build_s, attempts, rebuilds = 0.0, [], 0
-        # A small portfolio: if IPOPT fails on the first formulation of the turn limit, the other one
-        # (different curvature, different iterates) gets one try from the same start.
-        for form in TURN_FORMS:
-            guess, form_pairs = start_path, pairs
-            for _ in range(MAX_REBUILDS + 1):
-                tb = time.perf_counter()
-                try:
-                    model = model_for(scenario, cost, n, margin=margin, pairs=form_pairs, ipopt_options=ipopt_options,
-                                      turn_form=form)
-                    build_s += time.perf_counter() - tb
-                    out = optimise(model, cost, world, guess, l_min=l_min, l_max=l_max, max_rounds=max_rounds,
-                                   tolerances=tol)
-                except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
-                    raise SolverError(f"IPOPT failed to run: {exc}") from exc
-                iterations += out.iterations
-                solve_time += out.solve_time_s
-                rounds += out.rounds
-                if not out.missing:
-                    break
-                # The solution went where constraints had been pruned: add them and continue from it.
-                form_pairs = form_pairs.extended(pieces, out.missing, n, SAMPLES)
-                guess = out.waypoints
-                rebuilds += 1
-            attempts.append((form, out))
-            if out.verified or out.infeasible:
-                break
-        form, out = attempts[-1]
-        extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": build_s, "turn_form": form,
-                 "rebuilds": rebuilds,
-                 "attempts": [{"turn_form": f, "return_status": o.return_status, "iterations": o.iterations,
-                               "verified": o.verified} for f, o in attempts],
-                 "n_constraints": model.n_constraints, "n_variables": model.n * model.dim + model.n_tau, "cuts": out.cuts,
+        # The corridor holds planes for pieces within reach of each segment: those the ramps see
+        # (within `influence`) and those a segment can meet while its waypoints slide.
+        ramps = cost.weights.obstacle > 0 or cost.weights.no_fly > 0
+        reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + margin
+        setup = Setup(scenario, cost, n, margin=margin, l_min=l_min, l_max=l_max, ref_length=ref_len,
+                      ipopt_options=ipopt_options)
+        _progress(progress, "nlp", "building the model" if not _cached(setup) else "re-using the cached model")
+        try:
+            out = optimise(setup, world, start_path, reach=reach, max_rounds=max_rounds, deadline=deadline,
+                           tolerances=tol, on_round=lambda r, msg: _progress(progress, "nlp", msg))
+        except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
+            raise SolverError(f"IPOPT failed to run: {exc}") from exc
+        iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
+        extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
+                 "model_built": out.built, "rounds": out.history, "timed_out": out.timed_out,
+                 "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
+                 "pinned": out.pinned,
                  "note": "raw IPOPT statistics, passed through unchanged; no stability guaranteed"}
-        nlp_message = out.message + (f" (after a retry with the {form} turn constraint)" if len(attempts) > 1 else "")
-        if not out.verified and len(attempts) > 1:
-            nlp_message = "; ".join(f"{f} turn constraint: {o.message}" for f, o in attempts)
-        if out.binding:
-            name, _, where = out.binding[0]
-            binding = name + (f" at {where}" if where else "")
+        nlp_message = out.message
+        binding = out.binding
         # IPOPT's local infeasibility counts as evidence only from a warm start: from the straight line it
         # mostly means the start was poor (the same world often solves warm).
         infeasible = out.infeasible and not cold_start
-        # An unconverged IPOPT iterate is not used even if it happens to verify: SUCCESS means converged.
         verification = out.verification if out.verification is not None else verify(scenario, out.waypoints, world, tol)
-        if not out.ipopt_ok:
-            verification = replace(verification, ok=False, failures=(*verification.failures, f"IPOPT did not converge ({out.return_status})"))
-        records.append(StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), nlp_message,
-                                   time.perf_counter() - t0, verification))
+        if not out.verified and verification.ok:  # an unconverged iterate is not used even if it verifies
+            verification = replace(verification, ok=False, failures=(*verification.failures, out.message))
+        rec = StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), nlp_message, time.perf_counter() - t0,
+                          verification)
+        if verification.ok and records and rec.cost.objective > records[0].cost.objective * (1 + 1e-9):
+            nlp_message = (f"{nlp_message}; its weighted cost {rec.cost.objective:.6g} is above the discrete plan's "
+                           f"{records[0].cost.objective:.6g}")
+            rec = replace(rec, message=nlp_message, verification=replace(
+                verification, ok=False, failures=(*verification.failures, "weighted cost above the discrete plan's")))
+        records.append(rec)
     else:
         nlp_message = "the nlp stage was not requested"
 

@@ -35,7 +35,16 @@ def _dedupe(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
-def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passes: int = 2) -> np.ndarray:
+def _additive_cost(cost, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Weighted, normalised additive terms (all but turn and attack) of segments a[k]-b[k]."""
+    raw, _ = cost.segment_terms(a, b)
+    coef = cost.weights.as_array() / cost.normalizer.scales()
+    coef[[1, 6]] = 0.0
+    return raw @ coef
+
+
+def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passes: int = 2,
+          cost=None) -> np.ndarray:
     """Greedy line-of-sight shortcutting that keeps ``margin`` (m) of clearance.
 
     From each kept vertex, the farthest vertex reachable by a monotone run of clear shortcuts is found
@@ -51,6 +60,10 @@ def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passe
     margin : float, m
     passes : int
         Repetitions; a second pass shortcuts across the first pass's vertices.
+    cost : CostModel, optional
+        With it, a shortcut is taken only if its additive weighted cost (length, altitude, threat and
+        the ramps) is no higher than that of the edges it replaces: a plan that keeps its distance from
+        obstacles on purpose keeps it, and the refinement starts where the plan's cost is.
 
     Returns
     -------
@@ -67,7 +80,13 @@ def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passe
         if len(p) <= 2:
             break
 
-        def clear(i: int, j: int, p=p) -> bool:
+        edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:]))] if cost is not None else None
+
+        def clear(i: int, j: int, p=p, edge_cost=edge_cost) -> bool:
+            if edge_cost is not None and j > i + 1:
+                replaced = edge_cost[j] - edge_cost[i]
+                if _additive_cost(cost, p[i : i + 1], p[j : j + 1])[0] > replaced + 1e-12 * max(abs(replaced), 1.0):
+                    return False
             if analytic:
                 length = float(np.linalg.norm(p[j] - p[i]))
                 m = int(min(max(8, np.ceil(length / max(scenario.feature_size / 8.0, 1e-12))), 512))

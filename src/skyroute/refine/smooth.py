@@ -1,4 +1,4 @@
-"""Stage 2 of refinement: a convex QP (cvxpy, solved by OSQP) that smooths the resampled path.
+"""Stage 2 of refinement: a convex QP (OSQP, set up once per size) that smooths the resampled path.
 
 With ``R`` the resampled waypoints and ``X = R + Y`` the smoothed ones (both (N, dim), scaled by a
 length ``S`` so the QP is well conditioned), the QP is
@@ -12,8 +12,8 @@ The box of waypoint ``i`` is centred on ``R_i`` with half-width ``h_i = min(c_{i
 samples ``delta`` apart, minus ``delta / 2`` because distance is 1-Lipschitz, minus the margin). Any point
 of a new segment is within ``max(|Y_i|, |Y_{i+1}|) <= sqrt(dim) h`` of the matching point of its
 reference segment, so every smoothed segment keeps at least the margin: the boxes make the QP safe by
-construction, not by a later check. The problem is built once per (N, dim) with ``cp.Parameter``s
-(it is DPP, so re-solves skip canonicalisation) and cached.
+construction, not by a later check. OSQP is set up once per (N, dim) and cached; a new path updates its
+linear term and bounds only (the Hessian, and so the factorisation, never changes).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 from ..core.scenario import Scenario
 from ..errors import BackendUnavailableError
 
-_CACHE: dict[tuple[int, int], SmoothingQP] = {}
+_CACHE: dict[tuple[int, int, float], SmoothingQP] = {}
 _CACHE_SIZE = 16
 
 
@@ -43,54 +43,51 @@ class SmoothResult:
 
 
 class SmoothingQP:
-    """The QP of this module for ``n`` waypoints in ``dim`` dimensions, built once; see :meth:`solve`."""
+    """The QP of this module for ``n`` waypoints in ``dim`` dimensions, set up in OSQP once; see :meth:`solve`.
 
-    def __init__(self, n: int, dim: int):
+    The Hessian ``2 (D2^T D2 + w I)`` (block-diagonal over coordinates) is fixed, so a new path only
+    updates OSQP's linear term and bounds: no re-factorisation, no modelling layer.
+    """
+
+    def __init__(self, n: int, dim: int, weight: float):
         try:
-            import cvxpy as cp
-        except ImportError as exc:  # pragma: no cover - cvxpy is a core dependency
-            raise BackendUnavailableError("the smoothing QP needs cvxpy and osqp: pip install cvxpy osqp") from exc
-        self.n, self.dim = n, dim
-        self._y = cp.Variable((n, dim))
-        self._c = cp.Parameter((n - 2, dim))  # second differences of the reference path
-        self._lo = cp.Parameter((n, dim))  # box bounds relative to the reference
-        self._hi = cp.Parameter((n, dim))
-        self._w = cp.Parameter(nonneg=True)
-        y = self._y
-        d2 = y[2:] - 2 * y[1:-1] + y[:-2] + self._c
-        objective = cp.sum_squares(d2) + self._w * cp.sum_squares(y)
-        self._problem = cp.Problem(cp.Minimize(objective), [y >= self._lo, y <= self._hi])
+            import osqp
+            import scipy.sparse as sp
+        except ImportError as exc:  # pragma: no cover - osqp is a core dependency
+            raise BackendUnavailableError("the smoothing QP needs osqp: pip install osqp") from exc
+        self.n, self.dim, self.weight = n, dim, float(weight)
+        d2 = sp.diags([np.ones(n - 2), -2 * np.ones(n - 2), np.ones(n - 2)], [0, 1, 2], shape=(n - 2, n))
+        self._d2 = sp.kron(sp.eye(dim), d2, format="csc")  # acts on y stacked coordinate by coordinate
+        hess = 2.0 * (self._d2.T @ self._d2 + self.weight * sp.eye(n * dim))
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=sp.triu(hess, format="csc"), q=np.zeros(n * dim), A=sp.eye(n * dim, format="csc"),
+                           l=np.zeros(n * dim), u=np.zeros(n * dim), eps_abs=1e-7, eps_rel=1e-7, max_iter=20000,
+                           polishing=True, verbose=False)
+        self._raise = {"raise_error": False}
 
-    def solve(self, ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, weight: float) -> tuple[np.ndarray, str, int, bool]:
+    def solve(self, ref: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, str, int, bool]:
         """Smooth ``ref`` (n, dim) inside ``[lo, hi]`` (absolute, same units); returns (X, status, iterations, ok)."""
-        import cvxpy as cp
-
-        self._c.value = ref[2:] - 2 * ref[1:-1] + ref[:-2]
-        self._lo.value = np.minimum(lo - ref, 0.0)
-        self._hi.value = np.maximum(hi - ref, 0.0)
-        self._w.value = float(weight)
-        try:
-            self._problem.solve(solver=cp.OSQP, warm_start=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=20000)
-        except cp.error.SolverError as exc:
-            return ref.copy(), f"solver error: {exc}", 0, False
-        status = str(self._problem.status)
-        ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self._y.value is not None
-        stats = self._problem.solver_stats
-        iters = int(stats.num_iters) if stats is not None and stats.num_iters is not None else 0
+        c = (ref[2:] - 2 * ref[1:-1] + ref[:-2]).T.ravel()  # second differences of the reference
+        lo_y = np.minimum(lo - ref, 0.0).T.ravel()
+        hi_y = np.maximum(hi - ref, 0.0).T.ravel()
+        self._solver.update(q=2.0 * (self._d2.T @ c), l=lo_y, u=hi_y)
+        res = self._solver.solve(**self._raise)
+        status = str(res.info.status)
+        ok = res.info.status_val in (1, 2) and res.x is not None and np.all(np.isfinite(res.x))  # solved (inaccurate)
         if not ok:
-            return ref.copy(), status, iters, False
+            return ref.copy(), status, int(res.info.iter), False
         # OSQP meets the bounds to eps_abs only: clip so the safety argument holds exactly.
-        y = np.clip(np.asarray(self._y.value, float), self._lo.value, self._hi.value)
-        return ref + y, status, iters, True
+        y = np.clip(np.asarray(res.x, float), lo_y, hi_y).reshape(self.dim, self.n).T
+        return ref + y, status, int(res.info.iter), True
 
 
-def qp_for(n: int, dim: int) -> SmoothingQP:
-    """The cached QP for (n, dim), built on first use."""
-    key = (n, dim)
+def qp_for(n: int, dim: int, weight: float) -> SmoothingQP:
+    """The cached QP for (n, dim, weight), set up on first use."""
+    key = (n, dim, float(weight))
     if key not in _CACHE:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = SmoothingQP(n, dim)
+        _CACHE[key] = SmoothingQP(n, dim, weight)
     return _CACHE[key]
 
 
@@ -164,8 +161,8 @@ def smooth(scenario: Scenario, path: np.ndarray, *, margin: float, weight: float
     lo, hi = free_boxes(scenario, p, margin=margin, max_half_width=0.5 * spacing)
     scale = max(spacing, 1e-12)
     origin = p[0]
-    qp = qp_for(n, dim)
-    x, status, iters, ok = qp.solve((p - origin) / scale, (lo - origin) / scale, (hi - origin) / scale, weight)
+    qp = qp_for(n, dim, weight)
+    x, status, iters, ok = qp.solve((p - origin) / scale, (lo - origin) / scale, (hi - origin) / scale)
     out = x * scale + origin
     out[0], out[-1] = p[0], p[-1]
     return SmoothResult(out, status, time.perf_counter() - t0, iters, ok)

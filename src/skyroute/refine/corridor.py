@@ -1,0 +1,255 @@
+"""A safe corridor per segment: convex pieces of the world and the planes that separate segments from them.
+
+Every obstacle and no-fly zone is covered by convex pieces whose union is the geometry the verifier
+(FCL) uses: circles, spheres, boxes, cylinders, cones and ellipsoids are their own piece; a non-convex
+polygon prism is split into triangles; an annulus into the trapezoids between FCL's circumscribed outer
+and inscribed inner polygons; a 2D ellipse is FCL's circumscribed polygon.
+
+For a convex piece ``C`` and any point ``p`` (outside or inside), with ``q`` the point of C's surface
+nearest ``p`` and ``n`` the unit outward normal there, the plane ``n . x = n . q`` supports ``C``. A
+segment whose two endpoints satisfy ``n . x >= n . q + r + margin`` is therefore clear of ``C`` by
+``r + margin`` along its whole length: the constraint is exact for the swept segment, not sampled.
+Taking ``p`` as the point of the current segment nearest ``C`` makes the plane touch the current
+segment's clearance exactly, so re-linearising at each solution converges to the tangent planes of the
+optimum (the convex feasible set method). Meshes, which may be non-convex, use FCL's nearest points;
+their planes are not guaranteed to separate, and the verifier decides.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.collision import SEGMENTS, fcl_geometry, triangulate_polygon
+from ..core.geometry import Annulus, Circle, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
+from ..core.scenario import Scenario
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+_COARSE = 8  # samples of a segment that bracket its nearest point before the golden-section search
+_GOLDEN_ITERATIONS = 16  # bracket shrinks to 0.618^16 ~ 5e-4 of 1/4 of the segment (any t gives a valid plane)
+
+
+@dataclass(frozen=True, eq=False)
+class Piece:
+    """One convex part of a shape: ``group`` ('obstacles' | 'no_fly'), index and label of the shape it covers."""
+
+    group: str
+    index: int
+    label: str
+    shape: Shape | None  # a convex shape with an exact ``sdf``; None for a mesh (FCL decides)
+    lo: np.ndarray  # axis-aligned bounding box, m
+    hi: np.ndarray
+    fcl_object: object = None  # meshes only
+
+    @property
+    def convex(self) -> bool:
+        return self.shape is not None
+
+
+def _polygon_pieces(vertices: np.ndarray) -> list[np.ndarray]:
+    """Convex polygons whose union is the simple polygon ``vertices`` (itself when convex, else triangles)."""
+    v = np.asarray(vertices, float)
+    e = np.roll(v, -1, axis=0) - v
+    cross = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+    tol = 1e-12 * (float(np.max(np.abs(v))) ** 2 + 1.0)
+    if np.all(cross >= -tol) or np.all(cross <= tol):
+        return [v]
+    return [v[list(t)] for t in triangulate_polygon(v)]
+
+
+def _circle_polygon(center, radius: float, inscribed: bool) -> np.ndarray:
+    t = np.linspace(0.0, 2 * np.pi, SEGMENTS, endpoint=False)
+    r = radius if inscribed else radius / math.cos(math.pi / SEGMENTS)
+    return np.asarray(center, float) + r * np.column_stack([np.cos(t), np.sin(t)])
+
+
+def _convex_shapes(shape: Shape, dim: int) -> list[Shape]:
+    """Convex shapes (with exact SDFs) covering ``shape`` as FCL represents it; [] for a mesh."""
+    if isinstance(shape, Mesh):
+        return []
+    z = {} if dim == 2 else {"z_min": getattr(shape, "z_min", None), "z_max": getattr(shape, "z_max", None)}
+    if isinstance(shape, Prism):
+        return [Prism(vertices=[tuple(p) for p in piece], **z) for piece in _polygon_pieces(np.asarray(shape.vertices))]
+    if isinstance(shape, Annulus):
+        outer = _circle_polygon(shape.center, shape.r_outer, inscribed=False)
+        if shape.r_inner <= 0:
+            return [Prism(vertices=[tuple(p) for p in outer], **z)]
+        inner = _circle_polygon(shape.center, shape.r_inner, inscribed=True)
+        pieces = []
+        for i in range(SEGMENTS):
+            j = (i + 1) % SEGMENTS
+            pieces.append(Prism(vertices=[tuple(outer[i]), tuple(outer[j]), tuple(inner[j]), tuple(inner[i])], **z))
+        return pieces
+    if isinstance(shape, Ellipsoid) and len(shape.radii) == 2:
+        t = np.linspace(0, 2 * np.pi, SEGMENTS, endpoint=False)
+        k = 1.0 / math.cos(math.pi / SEGMENTS)
+        poly = np.asarray(shape.center) + k * np.column_stack([shape.radii[0] * np.cos(t), shape.radii[1] * np.sin(t)])
+        return [Prism(vertices=[tuple(p) for p in poly])]
+    return [shape]
+
+
+def convex_pieces(scenario: Scenario) -> list[Piece]:
+    """The convex pieces of every obstacle and no-fly zone (see the module docstring)."""
+    import fcl
+
+    dim = scenario.dim
+    pieces: list[Piece] = []
+    for group, i, shape in scenario.all_shapes():
+        label = shape.label(i)
+        if isinstance(shape, Mesh):
+            geom, t = fcl_geometry(shape, dim, scenario.zlim)
+            lo, hi = shape.aabb(dim, scenario.zlim)
+            pieces.append(Piece(group, i, label, None, np.asarray(lo, float), np.asarray(hi, float),
+                                fcl.CollisionObject(geom, fcl.Transform(t))))
+            continue
+        for part in _convex_shapes(shape, dim):
+            lo, hi = part.aabb(dim, scenario.zlim)
+            pieces.append(Piece(group, i, label, part, np.asarray(lo, float)[:dim], np.asarray(hi, float)[:dim]))
+    return pieces
+
+
+def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Point of each segment a[k]-b[k] nearest the convex ``shape`` and its signed distance (m).
+
+    ``sdf(a + t (b - a))`` is convex in ``t`` for a convex shape, so a coarse scan brackets the minimum
+    and a golden-section search closes in on it. Circles and spheres are solved in closed form.
+    """
+    a, b = np.atleast_2d(a), np.atleast_2d(b)
+    e = b - a
+    if isinstance(shape, Circle | Sphere):
+        c = np.asarray(shape.center, float)
+        k = len(c)
+        ee = np.maximum(np.einsum("ij,ij->i", e[:, :k], e[:, :k]), 1e-300)
+        t = np.clip(np.einsum("ij,ij->i", c - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
+        p = a + t[:, None] * e
+        return p, shape.sdf(p)
+    m, dim = a.shape
+    ts = np.linspace(0.0, 1.0, _COARSE + 1)
+    pts = (a[:, None, :] + ts[None, :, None] * e[:, None, :]).reshape(-1, dim)
+    vals = shape.sdf(pts).reshape(m, _COARSE + 1)
+    k = np.argmin(vals, axis=1)
+    lo, hi = ts[np.maximum(k - 1, 0)], ts[np.minimum(k + 1, _COARSE)]
+
+    def f(t):
+        return shape.sdf(a + t[:, None] * e)
+
+    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(_GOLDEN_ITERATIONS):
+        left = f1 < f2
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        x2n = np.where(left, x1, lo + _GOLDEN * (hi - lo))
+        x1n = np.where(left, hi - _GOLDEN * (hi - lo), x2)
+        fn = f(np.where(left, x1n, x2n))
+        f2, f1 = np.where(left, f1, fn), np.where(left, fn, f2)
+        x1, x2 = x1n, x2n
+    t = np.where(f1 < f2, x1, x2)
+    best = np.minimum(f1, f2)
+    scan = vals[np.arange(m), k]
+    t = np.where(scan < best, ts[k], t)  # a kink at the scan point (a box corner): keep the sample
+    p = a + t[:, None] * e
+    return p, shape.sdf(p)
+
+
+class Corridor:
+    """Separating planes for the segments of a path against the convex pieces near them.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    slots : int
+        Planes per segment (the nearest pieces within ``reach`` get them).
+    reach : float, m
+        Pieces whose clearance from a segment is below this are candidates.
+    """
+
+    def __init__(self, scenario: Scenario, slots: int, reach: float):
+        self.scenario, self.slots, self.reach = scenario, slots, float(reach)
+        self.dim = scenario.dim
+        self.pieces = convex_pieces(scenario)
+        self._lo = np.array([pc.lo for pc in self.pieces]).reshape(-1, self.dim)
+        self._hi = np.array([pc.hi for pc in self.pieces]).reshape(-1, self.dim)
+        self._forced: set[tuple[int, int]] = set()  # (segment, piece) pairs kept whatever their distance
+        self._mesh_planes: dict[tuple[int, int], np.ndarray] = {}  # last separating plane of a mesh pair
+
+    def force(self, segment: int, group: str, index: int) -> int:
+        """Keep every piece of shape ``(group, index)`` in ``segment``'s slots from now on; returns how many."""
+        added = 0
+        for j, pc in enumerate(self.pieces):
+            if pc.group == group and pc.index == index and (segment, j) not in self._forced:
+                self._forced.add((segment, j))
+                added += 1
+        return added
+
+    def planes(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[list[int]]]:
+        """Planes ``(n, beta)`` (N-1, slots, dim+1) with the piece in ``n . x <= beta``, slot pieces, per segment.
+
+        Returns ``(planes, clearance (N-1, slots), pieces per segment)``; unused slots have ``n = 0``.
+        ``clearance`` is the segment's signed distance to the slot's piece (m; inf for unused slots).
+        """
+        p = np.asarray(path, float)
+        a, b = p[:-1], p[1:]
+        m = len(a)
+        out = np.zeros((m, self.slots, self.dim + 1))
+        dist = np.full((m, self.slots), np.inf)
+        chosen: list[list[int]] = [[] for _ in range(m)]
+        if not self.pieces or m == 0:
+            return out, dist, chosen
+        seg_lo, seg_hi = np.minimum(a, b), np.maximum(a, b)
+        gap = np.maximum(0.0, np.maximum(self._lo[None, :, :] - seg_hi[:, None, :], seg_lo[:, None, :] - self._hi[None, :, :]))
+        near = np.sqrt(np.einsum("ijk,ijk->ij", gap, gap)) < self.reach + self.scenario.vehicle.radius
+        for i, j in self._forced:
+            if i < m:
+                near[i, j] = True
+        cand: list[list[tuple[float, int, np.ndarray]]] = [[] for _ in range(m)]
+        for j in np.flatnonzero(near.any(axis=0)):
+            segs = np.flatnonzero(near[:, j])
+            for i, d, plane in zip(segs, *self._separate(j, a[segs], b[segs], segs), strict=True):
+                forced = (int(i), int(j)) in self._forced
+                if plane is not None and (forced or d - self.scenario.vehicle.radius < self.reach):
+                    cand[i].append((-math.inf if forced else d, int(j), plane, d))
+        for i in range(m):
+            for k, (_, j, plane, d) in enumerate(sorted(cand[i], key=lambda c: c[0])[: self.slots]):
+                out[i, k] = plane
+                dist[i, k] = d
+                chosen[i].append(j)
+        return out, dist, chosen
+
+    def _separate(self, j: int, a: np.ndarray, b: np.ndarray, segs: np.ndarray):
+        """Signed distances (m) and supporting planes of piece ``j`` for segments a[k]-b[k]."""
+        pc = self.pieces[j]
+        if pc.convex:
+            q, d = nearest_on_segments(pc.shape, a, b)
+            n = sdf_gradient([pc.shape], q)
+            ok = np.linalg.norm(n, axis=1) > 0.5
+            planes = [np.r_[n[k], n[k] @ q[k] - d[k]] if ok[k] else None for k in range(len(a))]
+            return d, planes
+        ds, planes = [], []
+        for k, i in enumerate(segs):
+            d, plane = self._mesh_plane(pc, a[k], b[k])
+            if plane is not None and d > 0:
+                self._mesh_planes[(int(i), j)] = plane
+            elif (int(i), j) in self._mesh_planes:
+                plane = self._mesh_planes[(int(i), j)]  # crossing the mesh: the last plane that separated
+            ds.append(d)
+            planes.append(plane)
+        return np.asarray(ds), planes
+
+    def _mesh_plane(self, pc: Piece, a: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray | None]:
+        import fcl
+
+        from ..core.collision import capsule_object
+
+        req = fcl.DistanceRequest(enable_nearest_points=True)
+        res = fcl.DistanceResult()
+        d = float(fcl.distance(pc.fcl_object, capsule_object(a, b, 0.0), req, res))
+        q, s = (np.asarray(v, float)[: self.dim] for v in res.nearest_points)
+        nrm = s - q
+        length = float(np.linalg.norm(nrm))
+        if d <= 0 or length < 1e-12:
+            return d, None
+        nrm /= length
+        return d, np.r_[nrm, nrm @ q]

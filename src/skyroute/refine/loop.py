@@ -1,0 +1,337 @@
+"""The corridor loop: separating planes at the current path, one IPOPT solve, independent verification.
+
+Each round linearises every nearby convex piece at the current path (:class:`~.corridor.Corridor`), sets
+the planes as parameters of the cached model (:mod:`.model`) and re-solves from the last solution. Each
+round's solution is clear of every convex piece in its slots by construction, so it is normally
+verified at once; the loop then only tightens the planes towards the optimum and stops when the
+objective no longer moves, at ``max_rounds`` or at the deadline. A piece that a solution still enters
+(it was not in that segment's slots) is pinned to the segment for the next round.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.collision import CollisionWorld
+from ..core.cost import CostModel
+from ..core.scenario import Scenario
+from .corridor import Corridor
+from .model import TERM_ORDER, ModelKey, RefineNLP, model_for
+from .verify import Tolerances, Verification, verify
+
+SLOTS = 4
+"""Separating planes per segment: the nearest convex pieces within reach."""
+SAMPLES = 3
+"""Interior samples per segment for the cost integrals and the altitude rows (Simpson-like with the ends)."""
+REGULARISER = 1e-5
+"""Weight of the spacing regulariser relative to the sum of the cost weights."""
+CONVERGED = 1e-4
+"""Relative improvement of the weighted cost between rounds below which the loop stops."""
+_ATTACK_EQUALITY_DEG = 0.2  # attack tolerances below this use the equality form
+_BUCKETS = (0, 1, 2, 4, 8, 16, 32, 64, 128, 256)
+
+
+def _bucket(k: int) -> int:
+    """Slot count for ``k`` items: the next bucket, so similar worlds share one model."""
+    return next((b for b in _BUCKETS if b >= k), k)
+
+
+@dataclass
+class LoopOutcome:
+    """Result of :func:`optimise`: the waypoints returned, whether they verified, and how it went."""
+
+    waypoints: np.ndarray
+    verified: bool
+    verification: Verification | None
+    return_status: str
+    message: str
+    iterations: int = 0
+    solve_time_s: float = 0.0
+    rounds: int = 0
+    build_s: float = 0.0
+    built: bool = False
+    timed_out: bool = False
+    infeasible: bool = False
+    binding: str | None = None
+    n_constraints: int = 0
+    n_variables: int = 0
+    pinned: int = 0  # (segment, piece) pairs pinned after a solution entered a piece outside its slots
+    planes: int = 0  # active separating planes in the last round
+    stats: dict = field(default_factory=dict)
+    history: list = field(default_factory=list)
+
+
+class Setup:
+    """Parameters and bounds of the cached model for one scenario, cost model and margin.
+
+    Parameters
+    ----------
+    scenario, cost : the world and its cost model (weights are the objective's)
+    n : int, waypoints
+    margin : float, m, clearance kept beyond the vehicle radius
+    l_min, l_max : float, m, bounds on horizontal and full segment length
+    ref_length : float, m, length of the start path (scales the regulariser)
+    ipopt_options : dict, merged over :data:`~.model.IPOPT_DEFAULTS`
+    """
+
+    def __init__(self, scenario: Scenario, cost: CostModel, n: int, *, margin: float, l_min: float, l_max: float,
+                 ref_length: float, ipopt_options: dict | None = None, slots: int = SLOTS, samples: int = SAMPLES):
+        self.scenario, self.cost, self.n, self.margin = scenario, cost, n, float(margin)
+        s = scenario
+        dim = s.dim
+        terrain = s.terrain
+        grid = None
+        if terrain is not None and terrain.grid is not None:
+            grid = tuple(tuple(np.asarray(v, float).ravel().tolist()) for v in terrain.grid[:2])
+            grid = (*grid, tuple(map(tuple, np.asarray(terrain.grid[2], float).tolist())))
+        hills = len(terrain.hills) if terrain is not None else 0
+        self.key = ModelKey(dim, n, slots, samples, _bucket(len(s.threats)), _bucket(hills) if dim == 3 else 0, grid,
+                            tuple(sorted((ipopt_options or {}).items())))
+        lo, hi = s.bounds.lo, s.bounds.hi
+        self.origin = 0.5 * (lo + hi)
+        self.scale = float(max(s.straight_distance, 1e-9))
+        self.l_min, self.l_max, self.ref_length = float(l_min), float(l_max), float(ref_length)
+
+    # ---- frames ---------------------------------------------------------------------------------
+
+    def to_x(self, path: np.ndarray) -> np.ndarray:
+        """Scaled decision vector of a (N, dim) path (m): waypoints, then the turn epigraph ``|theta_i|``."""
+        p = np.asarray(path, float)
+        h = np.diff(p[:, :2], axis=0)
+        theta = np.arctan2(h[:-1, 0] * h[1:, 1] - h[:-1, 1] * h[1:, 0], np.einsum("ij,ij->i", h[:-1], h[1:]))
+        return np.r_[((p - self.origin) / self.scale).ravel(), np.abs(theta)]
+
+    def to_path(self, x: np.ndarray) -> np.ndarray:
+        """(N, dim) path (m) of a scaled decision vector."""
+        d = self.scenario.dim
+        return np.asarray(x, float)[: self.n * d].reshape(self.n, d) * self.scale + self.origin
+
+    # ---- parameters and bounds ------------------------------------------------------------------
+
+    def parameters(self, model: RefineNLP) -> np.ndarray:
+        """The parameter vector with every slot empty (see :meth:`set_planes`)."""
+        s, cost, key = self.scenario, self.cost, self.key
+        dim = s.dim
+        lay = model.parameters.slices
+        p = np.zeros(model.parameters.size)
+        w = cost.weights.as_array()
+        p[lay["origin"]] = self.origin
+        p[lay["scale"]] = self.scale
+        p[lay["coef"]] = (w / cost.normalizer.scales())[: len(TERM_ORDER)]
+        p[lay["reg"]] = REGULARISER * max(float(np.sum(w[:6])), 1e-12)
+        p[lay["L0"]] = max(self.ref_length, 1e-12)
+        p[lay["lmin"]], p[lay["lmax"]] = self.l_min, self.l_max
+        for name, course in (("start_course", s.start.course_deg), ("attack_course", s.goal.attack_course_deg)):
+            c = math.radians(course or 0.0)
+            p[lay[name]] = (math.sin(c), math.cos(c))
+        p[lay["attack_cos"]] = math.cos(math.radians(s.goal.attack_tolerance_deg)) if s.goal.attack_course_deg is not None else -2.0
+        p[lay["margin"]], p[lay["influence"]] = self.margin, cost.influence
+        th = np.zeros((key.threats, dim + 2))
+        th[:, :dim] = self.origin
+        th[:, dim] = 1.0
+        for k, t in enumerate(s.threats):
+            th[k, : len(t.position)] = t.position  # a 2D threat in a 3D world sits on z = 0
+            if len(t.position) < dim:
+                th[k, 2] = 0.0
+            th[k, dim], th[k, dim + 1] = t.radius, t.intensity
+        p[lay["threats"]] = th.ravel()
+        band = s.vehicle.altitude
+        p[lay["cruise"]] = band.cruise if band is not None else 0.0
+        hills = np.zeros((key.hills, 4))
+        hills[:, 3] = 1.0
+        if s.terrain is not None:
+            p[lay["terrain_base"]] = s.terrain.base
+            for k, hill in enumerate(s.terrain.hills[: key.hills]):
+                hills[k] = (*hill.center, hill.height, hill.sigma)
+        p[lay["hills"]] = hills.ravel()
+        p[lay["planes"]] = self.empty_planes(model).ravel()
+        return p
+
+    def empty_planes(self, model: RefineNLP) -> np.ndarray:
+        """(N-1, slots, dim+1) inactive planes: ``0 . P >= -S`` holds everywhere."""
+        planes = np.zeros((self.n - 1, self.key.slots, self.scenario.dim + 1))
+        planes[..., -1] = -self.scale
+        return planes
+
+    def set_planes(self, model: RefineNLP, p: np.ndarray, planes: np.ndarray, chosen: list[list[int]],
+                   corridor: Corridor) -> None:
+        """Write the corridor's planes into ``p``: constraint offset ``r + margin``, ramp weights per group.
+
+        A shape split into several convex pieces shares one ramp among them (each piece weighs
+        1 / pieces in the slot), so splitting a shape does not multiply its cost.
+        """
+        lay = model.parameters.slices
+        offset = self.scenario.vehicle.radius + self.margin
+        out = self.empty_planes(model)
+        weights = np.zeros((self.n - 1, self.key.slots, 2))
+        for i, js in enumerate(chosen):
+            shapes = [(corridor.pieces[j].group, corridor.pieces[j].index) for j in js]
+            for k, j in enumerate(js):
+                out[i, k, :-1] = planes[i, k, :-1]
+                out[i, k, -1] = planes[i, k, -1] + offset
+                weights[i, k, 0 if corridor.pieces[j].group == "obstacles" else 1] = 1.0 / shapes.count(shapes[k])
+        p[lay["planes"]] = out.ravel()
+        p[lay["ramp_weights"]] = weights.ravel()
+
+    def bounds(self, model: RefineNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``lbx, ubx, lbg, ubg`` for this scenario (variables scaled, rows in the model's units)."""
+        s, n, dim = self.scenario, self.n, self.scenario.dim
+        veh, inf = s.vehicle, math.inf
+        o, S = self.origin, self.scale
+        blo, bhi = s.bounds.lo.copy(), s.bounds.hi.copy()
+        band = veh.altitude
+        if dim == 3 and band is not None and s.terrain is None:
+            blo[2], bhi[2] = max(blo[2], band.min), min(bhi[2], band.max)
+        lbx = np.tile((blo - o) / S, (n, 1))
+        ubx = np.tile((bhi - o) / S, (n, 1))
+        for j, pnt in ((0, s.start_point), (n - 1, s.goal_point)):
+            lbx[j] = ubx[j] = (pnt - o) / S
+        turn = math.radians(min(veh.max_turn_deg, 180.0))
+        lbx = np.r_[lbx.ravel(), np.zeros(n - 2)]
+        ubx = np.r_[ubx.ravel(), np.full(n - 2, turn)]
+        rows = model.rows
+        lbg, ubg = np.full(rows.size, -inf), np.full(rows.size, inf)
+
+        def put(name, lower, upper):
+            lbg[rows.slices[name]], ubg[rows.slices[name]] = lower, upper
+
+        put("turn_upper", -inf, 0.0)
+        put("turn_lower", -inf, 0.0)
+        put("length_min", 0.0, inf)
+        put("length_max", -inf, 0.0)
+        if s.start.course_deg is not None:
+            put("start_cross", 0.0, 0.0)
+            put("start_dot", 0.0, inf)
+        if s.goal.attack_course_deg is not None:
+            if s.goal.attack_tolerance_deg < _ATTACK_EQUALITY_DEG:
+                put("attack_cross", 0.0, 0.0)
+                put("attack_dot", 0.0, inf)
+            else:
+                put("attack_cos", 0.0, inf)
+        if dim == 3:
+            up = math.tan(math.radians(veh.max_climb_deg)) if veh.max_climb_deg < 90 else inf
+            down = math.tan(math.radians(veh.max_dive_deg)) if veh.max_dive_deg < 90 else inf
+            put("climb", -down, up)
+            if "altitude" in rows.slices:
+                # Samples, not the whole segment: keep the margin so the ground between them is cleared too.
+                a_min = max(band.min if band else 0.0, veh.radius) + self.margin
+                put("altitude", a_min / S, (band.max / S) if band else inf)
+        put("planes_start", 0.0, inf)
+        put("planes_end", 0.0, inf)
+        return lbx, ubx, lbg, ubg
+
+    def binding(self, model: RefineNLP, x: np.ndarray, p: np.ndarray, lbg: np.ndarray, ubg: np.ndarray) -> str | None:
+        """The most violated row block at ``x`` with where it is, or None if none is violated."""
+        g = model.residual_rows(x, p)
+        v = np.maximum(np.maximum(lbg - g, g - ubg), 0.0)
+        worst, name, where = 1e-6, None, ""
+        for block, sl in model.rows.slices.items():
+            seg = v[sl]
+            if seg.size and seg.max() > worst:
+                worst, name, where = float(seg.max()), block, int(np.argmax(seg))
+        if name is None:
+            return None
+        return f"{_ROW_NAMES.get(name, name)} (row {where}, violation {worst:.3g})"
+
+
+_ROW_NAMES = {
+    "turn_upper": "turn limit (vehicle.max_turn_deg)", "turn_lower": "turn limit (vehicle.max_turn_deg)",
+    "length_min": "segment length lower bound (vehicle.min_turn_radius / spacing)",
+    "length_max": "segment length upper bound (spacing)", "start_cross": "start course (start.course_deg)",
+    "start_dot": "start course (start.course_deg)",
+    "attack_cross": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
+    "attack_dot": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
+    "attack_cos": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
+    "climb": "climb/dive limit (vehicle.max_climb_deg, max_dive_deg)",
+    "altitude": "altitude band / terrain clearance (vehicle.altitude)",
+    "planes_start": "collision (separating planes)", "planes_end": "collision (separating planes)",
+}
+
+
+def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, reach: float, max_rounds: int,
+             deadline: float, tolerances: Tolerances | None = None, on_round=None) -> LoopOutcome:
+    """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or ``deadline``.
+
+    Rounds continue from each other while the weighted cost (CostModel's, not the NLP's surrogate)
+    improves by more than :data:`CONVERGED`; the best round is then verified. If it does not verify
+    (a piece outside its segment's slots was entered), that piece is pinned to the segment and the
+    rounds go on from there. Returns the verified best, else the last solution with the reason it is
+    not usable. ``on_round(round, message)`` reports progress.
+    """
+    s, cost = setup.scenario, setup.cost
+    model, built = model_for(setup.key)
+    p = setup.parameters(model)
+    lbx, ubx, lbg, ubg = setup.bounds(model)
+    corridor = Corridor(s, setup.key.slots, reach)
+    path = np.asarray(start_path, float)
+    x = setup.to_x(path)
+    out = LoopOutcome(path, False, None, "not run", "", build_s=model.build_s if built else 0.0, built=built,
+                      n_constraints=model.n_constraints, n_variables=model.n_variables)
+    best: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None  # (objective, path, x, its linearisation)
+    reason = f"stopped at max_rounds = {max_rounds}"
+    rnd = 0
+    while rnd < max_rounds:
+        rnd += 1
+        planes, _, chosen = corridor.planes(path)
+        setup.set_planes(model, p, planes, chosen, corridor)
+        out.planes = sum(len(c) for c in chosen)
+        sol = model.solve(x, p, lbx, ubx, lbg, ubg, deadline=deadline)
+        out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
+        out.return_status, out.stats = sol.return_status, sol.stats
+        cand = setup.to_path(sol.x)
+        if not sol.success:
+            out.timed_out = sol.return_status == "User_Requested_Stop"
+            reason = f"IPOPT: {sol.return_status} in round {rnd}" + (" (time limit)" if out.timed_out else "")
+            out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations})
+            if best is not None:  # a later round failed: the best earlier round stands if it verifies
+                v = verify(s, best[1], world, tolerances)
+                out.waypoints, out.verification, out.verified = best[1], v, v.ok
+                if v.ok:
+                    reason += "; keeping the best earlier round"
+                    break
+            out.infeasible = sol.return_status == "Infeasible_Problem_Detected"
+            out.binding = setup.binding(model, sol.x, p, lbg, ubg)
+            if out.binding and not out.timed_out:
+                reason += f"; binding constraint: {out.binding}"
+            out.waypoints, out.verification, out.verified = cand, None, False
+            break
+        objective = cost.evaluate(cand).objective
+        out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations,
+                            "objective": objective})
+        if on_round is not None:
+            on_round(rnd, f"round {rnd}: {sol.iterations} IPOPT iterations, weighted cost {objective:.6g}")
+        improved = best is None or objective < best[0] - CONVERGED * abs(best[0])
+        if best is None or objective < best[0]:
+            best = (objective, cand, sol.x, path)
+        path, x = cand, sol.x
+        timed_out = time.perf_counter() > deadline
+        if improved and not timed_out and rnd < max_rounds:
+            continue
+        v = verify(s, best[1], world, tolerances)
+        if v.ok:
+            out.waypoints, out.verification, out.verified = best[1], v, True
+            reason = "time limit reached" if timed_out and improved else f"converged in {rnd} round(s)"
+            break
+        pinned = 0
+        for seg, _ in v.colliding_segments:
+            for j in world.segment_hits(best[1][seg], best[1][seg + 1]):
+                group, idx, _ = world.tag(j)
+                if group != "terrain":
+                    pinned += corridor.force(seg, group, idx)
+        out.pinned += pinned
+        out.waypoints, out.verification = best[1], v
+        reason = f"round {rnd} did not verify: {'; '.join(v.failures)}"
+        if pinned == 0 or not all(f.startswith("collision") for f in v.failures) or timed_out:
+            break
+        # Go on from the path the failed solution was linearised at (it was clear), with the pieces pinned.
+        path, best = best[3], None
+        x = setup.to_x(path)
+    if out.verified:
+        out.message = f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason})"
+    else:
+        out.message = reason
+    return out

@@ -1,0 +1,356 @@
+"""The refinement NLP: one parametric CasADi model per structure, solved by IPOPT.
+
+The structure is ``(dim, N, slots, samples, threat slots, hill slots, heightmap, IPOPT options)``.
+Everything that belongs to one world, one set of weights or one round of the corridor loop is a
+parameter or a bound of the solve: the frame (origin ``o``, scale ``S``), the weights, the separating
+planes and which shape group each slot stands for, threats, hills, vehicle limits, courses, altitude
+band. A new round, a new world of the same size, a study variant or an online window therefore
+re-solves the cached model without calling ``nlpsol`` again.
+
+Decision variables are the scaled waypoints ``X`` (world ``P = o + S X``) and the turn epigraph ``tau``.
+With ``u_i = P_{i+1} - P_i``, ``h_i`` its horizontal part and ``theta_i = atan2(h_{i-1} x h_i, h_{i-1} . h_i)``:
+
+Objective (CostModel's weighted terms, smooth where it is not)::
+
+    c_len sum |u_i| + c_turn sum tau_i + sum_i |u_i| * trapezoid_t [c_alt f_alt + c_thr f_thr + c_obs f_obs + c_nf f_nf]
+      + rho (N - 1) sum |u_i|^2 / L0^2
+
+``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
+``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
+the clearance to its piece, so the ramp is never under-charged). The spacing regulariser picks one of
+the equal-cost placements of waypoints along straight runs.
+
+Constraints, each in the units a verifier reads:
+
+* turn: ``-tau_i <= theta_i <= tau_i`` with ``0 <= tau_i <= max_turn`` (a variable bound, in radians);
+* segment length: ``|h_i| >= l_min`` (keeps headings defined and, with ``l_min >= 2 R sin(max_turn / 2)``,
+  the turn radius above ``min_turn_radius``), ``|u_i| <= l_max``;
+* start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:
+  ``e_a . h / |h| >= cos(tol)`` (or the equality form for a tolerance below 0.2 deg);
+* climb and dive: ``-tan(dive) <= dz_i / |h_i| <= tan(climb)`` (3D);
+* altitude band and terrain clearance at waypoints and samples (3D);
+* collision: per segment and slot, both endpoints beyond the slot's plane ``n . P >= beta`` (affine): the
+  whole swept segment is then clear of the convex piece behind it (see :mod:`.corridor`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+_EPS = 1e-12  # squared-length smoothing (scaled units): keeps sqrt differentiable at 0
+_BETA = 20.0  # sharpness of softplus in the ramps (units of the ramp, which runs 0..1)
+_CACHE: OrderedDict[ModelKey, RefineNLP] = OrderedDict()
+_CACHE_SIZE = 8
+
+IPOPT_DEFAULTS: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "max_iter": 300,
+    "tol": 1e-7,
+    "constr_viol_tol": 1e-8,
+    "acceptable_tol": 1e-4,
+    "acceptable_constr_viol_tol": 1e-8,
+    "acceptable_iter": 8,
+    "mu_strategy": "adaptive",
+    # Every round starts at the previous round's solution (primal only): IPOPT's multiplier warm start
+    # (warm_start_init_point) stalled or declared the re-linearised corridors infeasible in tests.
+    # The KKT systems are small: MUMPS's permutation and scaling cost more than they save.
+    "mumps_permuting_scaling": 0,
+    "mumps_scaling": 0,
+}
+"""IPOPT options unless overridden; rows are scaled so that 1e-8 is far below every verification tolerance."""
+
+RAMP_SLOTS = 1
+"""The obstacle and no-fly ramps see a segment's nearest pieces only (slots are ordered by distance);
+the farther ones contribute little and cost most of the objective's evaluation."""
+
+TERM_ORDER = ("length", "turn", "altitude", "threat", "obstacle", "no_fly")
+"""Objective coefficients in parameter order (attack is a constraint here, not a cost)."""
+
+
+@dataclass(frozen=True)
+class ModelKey:
+    """What fixes the model's structure; everything else is a parameter."""
+
+    dim: int
+    n: int
+    slots: int
+    samples: int
+    threats: int
+    hills: int
+    grid: tuple | None  # (x, y, z) heightmap as tuples, or None
+    ipopt: tuple  # sorted (option, value) pairs
+
+
+@dataclass
+class Solution:
+    """One IPOPT solve: scaled ``x``, multipliers, objective, return status, iterations, wall time (s)."""
+
+    x: np.ndarray
+    lam_g: np.ndarray
+    lam_x: np.ndarray
+    f: float
+    return_status: str
+    success: bool
+    iterations: int
+    time_s: float
+    stats: dict
+
+
+def _softplus(ca, x):
+    """Smooth max(x, 0) with width 1 / _BETA; the fmax/fabs kinks cancel, the sum is smooth."""
+    return ca.fmax(x, 0) + ca.log(1 + ca.exp(-_BETA * ca.fabs(x))) / _BETA
+
+
+class _Layout:
+    """Named slices of one flat vector (parameters or constraint rows)."""
+
+    def __init__(self):
+        self.slices: dict[str, slice] = {}
+        self.size = 0
+
+    def add(self, name: str, k: int) -> slice:
+        self.slices[name] = slice(self.size, self.size + k)
+        self.size += k
+        return self.slices[name]
+
+
+def _deadline_callback(ca, nx: int, ng: int, np_: int):
+    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes."""
+
+    class Deadline(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.deadline = math.inf
+            self.construct("skyroute_deadline", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "ret"
+
+        def get_sparsity_in(self, i):
+            name = ca.nlpsol_out(i)
+            if name == "f":
+                return ca.Sparsity.scalar()
+            if name in ("x", "lam_x"):
+                return ca.Sparsity.dense(nx)
+            if name in ("g", "lam_g"):
+                return ca.Sparsity.dense(ng)
+            if name == "lam_p":
+                return ca.Sparsity.dense(np_)
+            return ca.Sparsity(0, 0)
+
+        def eval(self, arg):
+            return [1 if time.perf_counter() > self.deadline else 0]
+
+    return Deadline()
+
+
+class RefineNLP:
+    """The NLP of this module for one :class:`ModelKey`; :meth:`solve` re-solves it with new parameters.
+
+    Per-segment terms (the cost integrals, the plane rows, the altitude samples) are one small SX
+    function mapped over the segments inside an MX graph, so building the solver costs about the same
+    for 10 or 100 waypoints and every derivative is generated once.
+    """
+
+    def __init__(self, key: ModelKey):
+        import casadi as ca
+
+        t0 = time.perf_counter()
+        self.key = key
+        dim, n, K = key.dim, key.n, key.slots
+        m = n - 1
+        self.n_tau = n - 2
+        par = _Layout()
+        sym = {}
+
+        def p(name, k):
+            par.add(name, k)
+            sym[name] = ca.MX.sym(name, k)
+            return sym[name]
+
+        o, S = p("origin", dim), p("scale", 1)
+        coef = p("coef", len(TERM_ORDER))
+        reg, L0 = p("reg", 1), p("L0", 1)
+        lmin, lmax = p("lmin", 1), p("lmax", 1)
+        e0, ea, cos_tol = p("start_course", 2), p("attack_course", 2), p("attack_cos", 1)
+        planes = p("planes", m * K * (dim + 1))
+        ramp_w = p("ramp_weights", m * K * 2)
+        margin, influence = p("margin", 1), p("influence", 1)
+        threats = p("threats", key.threats * (dim + 2))
+        cruise, base = p("cruise", 1), p("terrain_base", 1)
+        hills = p("hills", key.hills * 4)
+        self.parameters = par
+
+        seg_fn = _segment_function(ca, key)
+        terrain_fn = _terrain_function(ca, key)
+        X = ca.MX.sym("x", dim, n)
+        tau = ca.MX.sym("tau", self.n_tau)
+        xvec = ca.vertcat(ca.vec(X), tau)
+        W = ca.repmat(o, 1, n) + S * X  # world metres
+        U = X[:, 1:] - X[:, :-1]  # scaled segments
+        Hx, Hy = U[0, :], U[1, :]
+        h2 = Hx**2 + Hy**2
+        hn = ca.sqrt(h2 + _EPS)
+        l_seg = S * ca.sqrt(ca.sum1(U**2) + _EPS)  # metres
+        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills)
+        seg = seg_fn.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(planes, K * (dim + 1), m),
+                                      ca.reshape(ramp_w, 2 * K, m), common)
+        J = coef[0] * ca.sum2(l_seg) + coef[1] * ca.sum1(tau) + ca.sum2(seg[0])
+        J = J + reg * m * ca.sumsqr(U) * S**2 / L0**2
+
+        rows = _Layout()
+        g = []
+
+        def add(name, expr):
+            expr = ca.vec(expr)
+            rows.add(name, expr.numel())
+            g.append(expr)
+
+        cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
+        dot = Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:]
+        theta = ca.atan2(cross, dot).T
+        add("turn_upper", theta - tau)
+        add("turn_lower", -theta - tau)
+        lmin_s, lmax_s = lmin / S, lmax / S
+        add("length_min", (h2 - lmin_s**2) * m**2)
+        add("length_max", (ca.sum1(U**2) - lmax_s**2) * m**2)
+        add("start_cross", (e0[0] * Hy[0] - e0[1] * Hx[0]) * m)
+        add("start_dot", (e0[0] * Hx[0] + e0[1] * Hy[0] - lmin_s) * m)
+        add("attack_cross", (ea[0] * Hy[-1] - ea[1] * Hx[-1]) * m)
+        add("attack_dot", (ea[0] * Hx[-1] + ea[1] * Hy[-1] - lmin_s) * m)
+        add("attack_cos", (ea[0] * Hx[-1] + ea[1] * Hy[-1]) / hn[-1] - cos_tol)
+        if dim == 3:
+            add("climb", U[2, :] / hn)
+        if key.grid is not None or key.hills:  # without terrain the altitude band is a bound on z
+            ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
+            add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg[3]).T))
+        add("planes_start", seg[1])  # segment-major: row i * K + k
+        add("planes_end", seg[2])
+        self.rows = rows
+        gvec = ca.vertcat(*g)
+        P = ca.vertcat(*[sym[name] for name in par.slices])
+        opts = dict(IPOPT_DEFAULTS)
+        opts.update(dict(key.ipopt))
+        self.ipopt_options = opts
+        self._callback = _deadline_callback(ca, xvec.numel(), gvec.numel(), P.numel())
+        self._solver = ca.nlpsol("skyroute_refine", "ipopt", {"x": xvec, "p": P, "f": J, "g": gvec},
+                                 {"ipopt": opts, "print_time": False, "error_on_fail": False, "expand": True,
+                                  "iteration_callback": self._callback})
+        self._g = ca.Function("g", [xvec, P], [gvec])
+        self.n_variables = int(xvec.numel())
+        self.n_constraints = int(gvec.numel())
+        self.build_s = time.perf_counter() - t0
+
+    def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Constraint values at scaled ``x`` with parameters ``p``."""
+        return np.asarray(self._g(x, p), float).ravel()
+
+    def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
+              ubg: np.ndarray, *, lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
+              deadline: float = math.inf) -> Solution:
+        """One IPOPT solve from scaled ``x0``; stops at ``deadline`` (``time.perf_counter`` s). Never raises
+        for a solver failure (the status says it)."""
+        self._callback.deadline = deadline
+        t0 = time.perf_counter()
+        args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        if lam_g0 is not None:
+            args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
+        sol = self._solver(**args)
+        elapsed = time.perf_counter() - t0
+        stats = self._solver.stats()
+        x = np.asarray(sol["x"], float).ravel()
+        status = str(stats.get("return_status", "unknown"))
+        success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and bool(np.all(np.isfinite(x)))
+        plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
+        return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
+                        float(sol["f"]), status, success, int(stats.get("iter_count", 0)), elapsed, plain)
+
+
+def _terrain_function(ca, key: ModelKey):
+    """``h(xy (2,), [base, hills (4 H)]) -> ground height (m)``: base, heightmap and Gaussian hills."""
+    xy = ca.SX.sym("xy", 2)
+    prm = ca.SX.sym("terrain", 1 + 4 * key.hills)
+    h = prm[0]
+    if key.grid is not None:
+        gx, gy, gz = (np.asarray(v, float) for v in key.grid)
+        interp = ca.interpolant("heightmap", "linear", [gy, gx], gz.ravel(order="F"))
+        h = h + interp(ca.vertcat(xy[1], xy[0]))
+    for k in range(key.hills):
+        cx, cy, H, sig = (prm[1 + 4 * k + j] for j in range(4))
+        h = h + H * ca.exp(-0.5 * ((xy[0] - cx) ** 2 + (xy[1] - cy) ** 2) / sig**2)
+    return ca.Function("terrain", [xy, prm], [h])
+
+
+def _segment_function(ca, key: ModelKey):
+    """One segment a-b (m): its cost integral, plane rows (start, end) and altitude rows at the samples.
+
+    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills]``.
+    """
+    dim, K, ns = key.dim, key.slots, key.samples
+    a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
+    pl = ca.SX.sym("planes", K * (dim + 1))
+    rw = ca.SX.sym("ramp_w", 2 * K)
+    common = ca.SX.sym("common", 9 + key.threats * (dim + 2) + 4 * key.hills)
+    S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(8))
+    threats = common[9 : 9 + key.threats * (dim + 2)]
+    terrain = _terrain_function(ca, key)
+    tprm = ca.vertcat(common[8], common[9 + key.threats * (dim + 2) :])
+    u = b - a
+    length = ca.sqrt(ca.sumsqr(u) + _EPS * S**2)
+    ts = [k / (ns + 1) for k in range(ns + 2)]
+    wts = [0.5 if k in (0, ns + 1) else 1.0 for k in range(ns + 2)]
+    acc = 0
+    alt_rows = []
+    for t, wt in zip(ts, wts, strict=True):
+        q = a + t * u
+        f = 0
+        for k in range(min(K, RAMP_SLOTS)):
+            nrm, beta = pl[k * (dim + 1) : k * (dim + 1) + dim], pl[k * (dim + 1) + dim]
+            r = _softplus(ca, 1.0 - (ca.dot(nrm, q) - beta + margin) / influence)
+            f = f + c_obs * rw[2 * k] * r + c_nf * rw[2 * k + 1] * r
+        for k in range(key.threats):
+            c = threats[k * (dim + 2) : k * (dim + 2) + dim]
+            R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
+            d = ca.fmax(ca.sqrt(ca.sumsqr(q - c) + _EPS * S**2), 1e-3)
+            f = f + c_thr * inten * _softplus(ca, R / d - 1.0)
+        if dim == 3:
+            agl = q[2] - terrain(q[:2], tprm)
+            f = f + c_alt * ca.sqrt((agl - cruise) ** 2 + (1e-3 * S) ** 2)
+            if 0 < t < 1 and (key.grid is not None or key.hills):
+                alt_rows.append(agl / S)
+        acc = acc + wt * f
+    cost = length * acc / (ns + 1)
+    rows_a = [(ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim]) / S for k in range(K)]
+    rows_b = [(ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim]) / S for k in range(K)]
+    outs = [cost, ca.vertcat(*rows_a), ca.vertcat(*rows_b)]
+    if alt_rows:
+        outs.append(ca.vertcat(*alt_rows))
+    return ca.Function("segment", [a, b, pl, rw, common], outs)
+
+
+def model_for(key: ModelKey) -> tuple[RefineNLP, bool]:
+    """The process-wide cached model for ``key`` (built on first use); also whether it was built now."""
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key], False
+    model = RefineNLP(key)
+    _CACHE[key] = model
+    if len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return model, True
