@@ -51,7 +51,7 @@ from .knowledge import HazardChecker, Knowledge, derive, segments_clear
 WARM_KEY = "online_warm_bias"
 """``Problem._memo`` key of the per-node warm-start bias read by the window planner's heuristic."""
 
-WINDOW_REFINE = {"n_waypoints": 24, "ipopt_options": {"max_iter": 100}}
+WINDOW_REFINE = {"n_waypoints": 24, "ipopt_options": {"max_iter": 100}, "time_limit": 2.0}
 """``refine`` options of window pieces unless ``fly(refine_options=...)`` overrides them: a piece is a
 fraction of the mission, and an IPOPT run capped at 100 iterations keeps a replan under a second (an
 unconverged but verified iterate is still a SUCCESS; an unverified one falls back to pursuit)."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.collision import SEGMENTS, fcl_geometry, triangulate_polygon
-from ..core.geometry import Annulus, Circle, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
+from ..core.geometry import Annulus, Box, Circle, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
 from ..core.scenario import Scenario
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -126,6 +126,19 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
         p = a + t[:, None] * e
         return p, shape.sdf(p)
     m, dim = a.shape
+    polygon = None
+    if isinstance(shape, Prism) and (dim == 2 or (shape.z_min is None and shape.z_max is None)):
+        polygon = np.asarray(shape.vertices, float)
+    elif isinstance(shape, Box) and (dim == 2 or len(shape.min) == 2):
+        (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
+        polygon = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+    if polygon is not None:
+        t = _polygon_nearest_t(polygon, a[:, :2], e[:, :2], shape)
+        if t is not None:
+            p = a + t[:, None] * e
+            d = shape.sdf(p)
+            if np.all(d > 0):
+                return p, d
     ts = np.linspace(0.0, 1.0, _COARSE + 1)
     pts = (a[:, None, :] + ts[None, :, None] * e[:, None, :]).reshape(-1, dim)
     vals = shape.sdf(pts).reshape(m, _COARSE + 1)
@@ -152,6 +165,46 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     t = np.where(scan < best, ts[k], t)  # a kink at the scan point (a box corner): keep the sample
     p = a + t[:, None] * e
     return p, shape.sdf(p)
+
+
+_OFFSETS = np.array([[1.0, 0.37, 0.21], [-0.29, 1.0, -0.43], [0.53, -0.61, 1.0], [-1.0, -0.17, 0.59]])
+
+
+def _unit_normals(shape: Shape, q: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points, signed distances and outward unit normals (gradients of the SDF) near ``q``.
+
+    On a kink of the SDF (the medial axis inside a box, the centre of a circle) the central
+    difference is no unit vector; a point moved off it by a hair has a unique nearest surface point,
+    whose tangent plane supports a convex shape as well as any other.
+    """
+    q = np.array(q, float)
+    n = sdf_gradient([shape], q)
+    for off in _OFFSETS:
+        bad = np.linalg.norm(n, axis=1) < 0.999
+        if not bad.any():
+            break
+        q[bad] += 1e-6 * max(size, 1e-9) * off[: q.shape[1]]
+        n[bad] = sdf_gradient([shape], q[bad])
+    return q, shape.sdf(q), n
+
+
+def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray | None:
+    """Segment parameter of the point nearest a convex polygon, for segments that miss it.
+
+    Two disjoint convex sets in the plane are closest at a vertex of one of them: a polygon vertex
+    projected on the segment, or a segment endpoint. Segments that meet the polygon need the search.
+    """
+    ee = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
+    tv = np.clip(np.einsum("mkj,mj->mk", v[None, :, :] - a[:, None, :], e) / ee[:, None], 0.0, 1.0)  # (m, k)
+    dv = np.linalg.norm(a[:, None, :] + tv[:, :, None] * e[:, None, :] - v[None, :, :], axis=2)
+    k = np.argmin(dv, axis=1)
+    rows = np.arange(len(a))
+    best_t, best_d = tv[rows, k], dv[rows, k]
+    for t_end, pts in ((0.0, a), (1.0, a + e)):
+        d_end = shape.sdf(pts)
+        better = d_end < best_d
+        best_t, best_d = np.where(better, t_end, best_t), np.where(better, d_end, best_d)
+    return best_t
 
 
 class Corridor:
@@ -223,9 +276,9 @@ class Corridor:
         pc = self.pieces[j]
         if pc.convex:
             q, d = nearest_on_segments(pc.shape, a, b)
-            n = sdf_gradient([pc.shape], q)
-            ok = np.linalg.norm(n, axis=1) > 0.5
-            planes = [np.r_[n[k], n[k] @ q[k] - d[k]] if ok[k] else None for k in range(len(a))]
+            q, d2, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
+            ok = np.linalg.norm(n, axis=1) > 0.999
+            planes = [np.r_[n[k], n[k] @ q[k] - d2[k]] if ok[k] else None for k in range(len(a))]
             return d, planes
         ds, planes = [], []
         for k, i in enumerate(segs):

@@ -23,13 +23,14 @@ from .corridor import Corridor
 from .model import TERM_ORDER, ModelKey, RefineNLP, model_for
 from .verify import Tolerances, Verification, verify
 
-SLOTS = 4
-"""Separating planes per segment: the nearest convex pieces within reach."""
+SLOTS = 2
+"""Separating planes per segment: the nearest convex pieces within reach (every plane is two rows, and
+IPOPT's cost per iteration grows with the rows; a piece a solution enters is pinned for the next round)."""
 SAMPLES = 3
 """Interior samples per segment for the cost integrals and the altitude rows (Simpson-like with the ends)."""
 REGULARISER = 1e-5
 """Weight of the spacing regulariser relative to the sum of the cost weights."""
-CONVERGED = 1e-4
+CONVERGED = 5e-4
 """Relative improvement of the weighted cost between rounds below which the loop stops."""
 _ATTACK_EQUALITY_DEG = 0.2  # attack tolerances below this use the equality form
 _BUCKETS = (0, 1, 2, 4, 8, 16, 32, 64, 128, 256)
@@ -202,7 +203,8 @@ class Setup:
         put("turn_upper", -inf, 0.0)
         put("turn_lower", -inf, 0.0)
         put("length_min", 0.0, inf)
-        put("length_max", -inf, 0.0)
+        if "length_max" in rows.slices:
+            put("length_max", -inf, 0.0)
         if s.start.course_deg is not None:
             put("start_cross", 0.0, 0.0)
             put("start_dot", 0.0, inf)
@@ -213,8 +215,8 @@ class Setup:
             else:
                 put("attack_cos", 0.0, inf)
         if dim == 3:
-            up = math.tan(math.radians(veh.max_climb_deg)) if veh.max_climb_deg < 90 else inf
-            down = math.tan(math.radians(veh.max_dive_deg)) if veh.max_dive_deg < 90 else inf
+            up = math.radians(veh.max_climb_deg) if veh.max_climb_deg < 90 else inf
+            down = math.radians(veh.max_dive_deg) if veh.max_dive_deg < 90 else inf
             put("climb", -down, up)
             if "altitude" in rows.slices:
                 # Samples, not the whole segment: keep the margin so the ground between them is cleared too.
@@ -269,9 +271,10 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     corridor = Corridor(s, setup.key.slots, reach)
     path = np.asarray(start_path, float)
     x = setup.to_x(path)
+    lam = (None, None)  # multipliers of the last round: the next one starts from them
     out = LoopOutcome(path, False, None, "not run", "", build_s=model.build_s if built else 0.0, built=built,
                       n_constraints=model.n_constraints, n_variables=model.n_variables)
-    best: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None  # (objective, path, x, its linearisation)
+    best: tuple[float, np.ndarray] | None = None  # (weighted cost, path) of the best round since the last start
     reason = f"stopped at max_rounds = {max_rounds}"
     rnd = 0
     while rnd < max_rounds:
@@ -279,7 +282,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         planes, _, chosen = corridor.planes(path)
         setup.set_planes(model, p, planes, chosen, corridor)
         out.planes = sum(len(c) for c in chosen)
-        sol = model.solve(x, p, lbx, ubx, lbg, ubg, deadline=deadline)
+        sol = model.solve(x, p, lbx, ubx, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
         out.return_status, out.stats = sol.return_status, sol.stats
         cand = setup.to_path(sol.x)
@@ -299,17 +302,19 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
                 reason += f"; binding constraint: {out.binding}"
             out.waypoints, out.verification, out.verified = cand, None, False
             break
-        objective = cost.evaluate(cand).objective
+        breakdown = cost.evaluate(cand)
+        objective = breakdown.objective
+        entered = breakdown.violations["collision"] > 0 or breakdown.violations["no_fly"] > 0
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations,
                             "objective": objective})
         if on_round is not None:
             on_round(rnd, f"round {rnd}: {sol.iterations} IPOPT iterations, weighted cost {objective:.6g}")
         improved = best is None or objective < best[0] - CONVERGED * abs(best[0])
         if best is None or objective < best[0]:
-            best = (objective, cand, sol.x, path)
-        path, x = cand, sol.x
+            best = (objective, cand)
+        path, x, lam = cand, sol.x, (sol.lam_g, sol.lam_x)
         timed_out = time.perf_counter() > deadline
-        if improved and not timed_out and rnd < max_rounds:
+        if improved and not entered and not timed_out and rnd < max_rounds:
             continue
         v = verify(s, best[1], world, tolerances)
         if v.ok:
@@ -327,8 +332,9 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         reason = f"round {rnd} did not verify: {'; '.join(v.failures)}"
         if pinned == 0 or not all(f.startswith("collision") for f in v.failures) or timed_out:
             break
-        # Go on from the path the failed solution was linearised at (it was clear), with the pieces pinned.
-        path, best = best[3], None
+        # Start again from the start path (clear, unlike the rounds since, which were not verified), with
+        # the pieces pinned where a solution entered them.
+        path, best, lam = np.asarray(start_path, float), None, (None, None)
         x = setup.to_x(path)
     if out.verified:
         out.message = f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason})"

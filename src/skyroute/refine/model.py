@@ -7,7 +7,8 @@ planes and which shape group each slot stands for, threats, hills, vehicle limit
 band. A new round, a new world of the same size, a study variant or an online window therefore
 re-solves the cached model without calling ``nlpsol`` again.
 
-Decision variables are the scaled waypoints ``X`` (world ``P = o + S X``) and the turn epigraph ``tau``.
+Decision variables are the scaled waypoints ``X`` (world ``P = o + S X``) and the turn epigraph ``tau``
+(a smoothed ``|theta|`` is stiff at 0 for short segments: IPOPT then ran out of iterations on most worlds).
 With ``u_i = P_{i+1} - P_i``, ``h_i`` its horizontal part and ``theta_i = atan2(h_{i-1} x h_i, h_{i-1} . h_i)``:
 
 Objective (CostModel's weighted terms, smooth where it is not)::
@@ -27,7 +28,7 @@ Constraints, each in the units a verifier reads:
   the turn radius above ``min_turn_radius``), ``|u_i| <= l_max``;
 * start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:
   ``e_a . h / |h| >= cos(tol)`` (or the equality form for a tolerance below 0.2 deg);
-* climb and dive: ``-tan(dive) <= dz_i / |h_i| <= tan(climb)`` (3D);
+* climb and dive: ``-dive <= atan2(dz_i, |h_i|) <= climb`` (radians, 3D);
 * altitude band and terrain clearance at waypoints and samples (3D);
 * collision: per segment and slot, both endpoints beyond the slot's plane ``n . P >= beta`` (affine): the
   whole swept segment is then clear of the convex piece behind it (see :mod:`.corridor`).
@@ -52,14 +53,16 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
     "max_iter": 300,
-    "tol": 1e-7,
+    # Optimality loosely (the corridor loop re-solves anyway), feasibility tightly (the verifier reads it).
+    "tol": 1e-5,
     "constr_viol_tol": 1e-8,
-    "acceptable_tol": 1e-4,
+    "acceptable_tol": 1e-3,
     "acceptable_constr_viol_tol": 1e-8,
-    "acceptable_iter": 8,
+    "acceptable_iter": 2,
     "mu_strategy": "adaptive",
-    # Every round starts at the previous round's solution (primal only): IPOPT's multiplier warm start
-    # (warm_start_init_point) stalled or declared the re-linearised corridors infeasible in tests.
+    # Every round starts at the previous round's solution; IPOPT's multiplier warm start
+    # (warm_start_init_point) stalled or declared re-linearised corridors infeasible in tests, so the
+    # multipliers passed are ignored unless a caller turns it on.
     # The KKT systems are small: MUMPS's permutation and scaling cost more than they save.
     "mumps_permuting_scaling": 0,
     "mumps_scaling": 0,
@@ -175,7 +178,7 @@ class RefineNLP:
         self.key = key
         dim, n, K = key.dim, key.n, key.slots
         m = n - 1
-        self.n_tau = n - 2
+        terrain = key.grid is not None or key.hills > 0
         par = _Layout()
         sym = {}
 
@@ -200,7 +203,7 @@ class RefineNLP:
         seg_fn = _segment_function(ca, key)
         terrain_fn = _terrain_function(ca, key)
         X = ca.MX.sym("x", dim, n)
-        tau = ca.MX.sym("tau", self.n_tau)
+        tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
         xvec = ca.vertcat(ca.vec(X), tau)
         W = ca.repmat(o, 1, n) + S * X  # world metres
         U = X[:, 1:] - X[:, :-1]  # scaled segments
@@ -211,6 +214,9 @@ class RefineNLP:
         common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills)
         seg = seg_fn.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(planes, K * (dim + 1), m),
                                       ca.reshape(ramp_w, 2 * K, m), common)
+        cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
+        dot = Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:]
+        theta = ca.atan2(cross, dot)
         J = coef[0] * ca.sum2(l_seg) + coef[1] * ca.sum1(tau) + ca.sum2(seg[0])
         J = J + reg * m * ca.sumsqr(U) * S**2 / L0**2
 
@@ -222,13 +228,12 @@ class RefineNLP:
             rows.add(name, expr.numel())
             g.append(expr)
 
-        cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
-        dot = Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:]
-        theta = ca.atan2(cross, dot).T
-        add("turn_upper", theta - tau)
-        add("turn_lower", -theta - tau)
+        add("turn_upper", theta.T - tau)
+        add("turn_lower", -theta.T - tau)
         lmin_s, lmax_s = lmin / S, lmax / S
         add("length_min", (h2 - lmin_s**2) * m**2)
+        # Keeps the samples of the cost integrals (and altitude rows) dense however the waypoints regroup:
+        # without it the optimiser stretches segments across what their few samples cannot see.
         add("length_max", (ca.sum1(U**2) - lmax_s**2) * m**2)
         add("start_cross", (e0[0] * Hy[0] - e0[1] * Hx[0]) * m)
         add("start_dot", (e0[0] * Hx[0] + e0[1] * Hy[0] - lmin_s) * m)
@@ -236,8 +241,8 @@ class RefineNLP:
         add("attack_dot", (ea[0] * Hx[-1] + ea[1] * Hy[-1] - lmin_s) * m)
         add("attack_cos", (ea[0] * Hx[-1] + ea[1] * Hy[-1]) / hn[-1] - cos_tol)
         if dim == 3:
-            add("climb", U[2, :] / hn)
-        if key.grid is not None or key.hills:  # without terrain the altitude band is a bound on z
+            add("climb", ca.atan2(U[2, :], hn))
+        if terrain:  # without terrain the altitude band is a bound on z
             ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
             add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg[3]).T))
         add("planes_start", seg[1])  # segment-major: row i * K + k

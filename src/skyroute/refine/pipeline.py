@@ -398,7 +398,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
             raise SolverError(f"IPOPT failed to run: {exc}") from exc
         iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
-                 "model_built": out.built, "rounds": out.history, "timed_out": out.timed_out,
+                 "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
                  "pinned": out.pinned,
                  "note": "raw IPOPT statistics, passed through unchanged; no stability guaranteed"}

@@ -1,0 +1,149 @@
+"""The safe corridor of refinement: supporting planes, nearest points, the parametric model, bounded effort."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import skyroute
+from skyroute.core.geometry import Box, Circle, Cone, Prism, Sphere
+from skyroute.io import scenario_from_dict
+from skyroute.refine.corridor import Corridor, convex_pieces, nearest_on_segments
+from skyroute.refine.pipeline import RefineStatus
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+LENGTH_ONLY = skyroute.Weights(length=1)
+
+
+def _world(obstacles, dim=2):
+    hi = [20.0, 20.0] if dim == 2 else [20.0, 20.0, 20.0]
+    start, goal = ([0.5, 0.5], [19.5, 19.5]) if dim == 2 else ([0.5, 0.5, 0.5], [19.5, 19.5, 19.5])
+    return scenario_from_dict({"bounds": {"min": [0.0] * dim, "max": hi}, "start": {"position": start},
+                               "goal": {"position": goal}, "vehicle": {"radius": 0.0}, "obstacles": obstacles})
+
+
+_SHAPES_2D = st.one_of(
+    st.builds(lambda x, y, r: {"type": "circle", "center": [x, y], "radius": r},
+              st.floats(6, 14), st.floats(6, 14), st.floats(0.5, 3)),
+    st.builds(lambda x, y, w, h: {"type": "box", "min": [x, y], "max": [x + w, y + h]},
+              st.floats(5, 12), st.floats(5, 12), st.floats(0.5, 4), st.floats(0.5, 4)),
+    st.builds(lambda x, y, r, k: {"type": "prism", "vertices": [
+        [x + r * math.cos(2 * math.pi * j / k), y + r * math.sin(2 * math.pi * j / k)] for j in range(k)]},
+        st.floats(6, 14), st.floats(6, 14), st.floats(1, 3), st.integers(3, 7)),
+)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(_SHAPES_2D, st.lists(st.floats(0, 20), min_size=4, max_size=4))
+def test_planes_support_the_piece_and_touch_the_segment(shape, coords):
+    """The plane of a segment holds the whole piece on one side and passes at the segment's clearance."""
+    scenario = _world([shape])
+    corridor = Corridor(scenario, slots=2, reach=100.0)
+    a, b = np.array(coords[:2]), np.array(coords[2:])
+    if np.linalg.norm(b - a) < 1e-3:
+        return
+    planes, dist, chosen = corridor.planes(np.array([a, b]))
+    assert chosen[0], "a piece within reach gets a slot"
+    n, beta = planes[0, 0, :2], planes[0, 0, 2]
+    assert np.linalg.norm(n) == pytest.approx(1.0, abs=1e-6)
+    piece = corridor.pieces[chosen[0][0]].shape
+    rng = np.random.default_rng(0)
+    lo, hi = corridor.pieces[chosen[0][0]].lo, corridor.pieces[chosen[0][0]].hi
+    pts = rng.uniform(lo, hi, size=(4000, 2))
+    inside = pts[piece.sdf(pts) <= 0]
+    assert np.all(inside @ n <= beta + 1e-7)  # the piece lies behind its plane
+    # The plane passes at the segment's true clearance (dense check, independent of the search).
+    t = np.linspace(0, 1, 4001)[:, None]
+    clearance = float(np.min(piece.sdf(a + t * (b - a))))
+    if clearance > 1e-6:
+        assert min(a @ n, b @ n) - beta == pytest.approx(clearance, abs=2e-3 * max(1.0, clearance))
+
+
+@pytest.mark.parametrize("shape", [Circle(center=(5, 5), radius=2), Box(min=(4, 4), max=(7, 6)),
+                                   Prism(vertices=((4, 4), (8, 4), (6, 7)))])
+def test_nearest_on_segments_matches_dense_sampling(shape):
+    rng = np.random.default_rng(1)
+    a, b = rng.uniform(0, 12, (50, 2)), rng.uniform(0, 12, (50, 2))
+    p, d = nearest_on_segments(shape, a, b)
+    t = np.linspace(0, 1, 20001)[None, :, None]
+    dense = shape.sdf((a[:, None, :] + t * (b - a)[:, None, :]).reshape(-1, 2)).reshape(50, -1).min(axis=1)
+    step = np.linalg.norm(b - a, axis=1) / 20000
+    assert np.all(d >= dense - step - 1e-9)  # no point of the segment is nearer than d (1-Lipschitz bound)
+    miss = dense > 1e-6  # where the segment misses the shape, d is its clearance
+    np.testing.assert_allclose(d[miss], dense[miss], atol=1e-4)
+    np.testing.assert_allclose(shape.sdf(p), d)
+
+
+def test_non_convex_shapes_are_covered_by_convex_pieces():
+    u_shape = {"type": "prism", "vertices": [[5, 5], [9, 5], [9, 9], [8, 9], [8, 6], [6, 6], [6, 9], [5, 9]]}
+    ring = {"type": "annulus", "center": [14, 14], "r_inner": 1.0, "r_outer": 2.0}
+    scenario = _world([u_shape, ring])
+    pieces = convex_pieces(scenario)
+    assert {pc.index for pc in pieces} == {0, 1}
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(0, 20, (20000, 2))
+    union = np.min([pc.shape.sdf(pts) for pc in pieces], axis=0)
+    exact = scenario.obstacle_sdf(pts)
+    inside_exact, inside_pieces = exact < -1e-6, union < -1e-6
+    assert np.all(inside_pieces[inside_exact])  # the pieces cover the shapes
+    # ... and add at most the ring's tessellation (FCL's circumscribed polygon), nothing else.
+    extra = inside_pieces & ~inside_exact
+    assert np.all(np.abs(np.linalg.norm(pts[extra] - [14, 14], axis=1) - 2.0) < 0.01)
+
+
+def test_model_is_reused_by_a_world_of_the_same_structure():
+    def circle_world(cx):
+        return _world([{"type": "circle", "center": [cx, 10.0], "radius": 2.0}])
+
+    first = skyroute.refine(skyroute.plan(circle_world(9.0), weights=LENGTH_ONLY))
+    second = skyroute.refine(skyroute.plan(circle_world(11.0), weights=LENGTH_ONLY))
+    assert first.status is RefineStatus.SUCCESS and second.status is RefineStatus.SUCCESS
+    assert second.report.extra["model_built"] is False
+    assert second.verification.ok and second.report.extra["build_s"] == 0.0
+
+
+def test_time_limit_returns_a_verified_stage_and_says_so():
+    scenario = skyroute.load_scenario(EXAMPLES / "paper_2d.toml")
+    plan = skyroute.plan(scenario)
+    skyroute.refine(plan)  # the model is cached: the limit below falls on the solve, not the build
+    traj = skyroute.refine(plan, time_limit=1e-3)
+    assert traj.status is not RefineStatus.SUCCESS and traj.verification.ok and bool(traj)
+    assert "time limit" in traj.report.message
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, math.nan, True])
+def test_bad_time_limit_names_the_option(bad):
+    plan = skyroute.plan(_world([{"type": "circle", "center": [10, 10], "radius": 2.0}]), weights=LENGTH_ONLY)
+    with pytest.raises(ValueError, match="time_limit"):
+        skyroute.refine(plan, time_limit=bad)
+
+
+def test_cli_time_limit_zero_is_one_line_and_exit_2(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "skyroute.cli", "plan", str(EXAMPLES / "paper_2d.toml"), "--refine",
+                           "--time-limit", "0", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--time-limit" in lines[0]
+
+
+def test_sphere_and_cone_planes_in_3d():
+    scenario = _world([{"type": "sphere", "center": [10, 10, 10], "radius": 3.0},
+                       {"type": "cone", "base": [4, 15, 0], "radius": 3.0, "height": 8.0}], dim=3)
+    corridor = Corridor(scenario, slots=2, reach=100.0)
+    path = np.array([[1.0, 1.0, 12.0], [18.0, 14.0, 12.0], [2.0, 18.0, 3.0]])
+    planes, _, chosen = corridor.planes(path)
+    rng = np.random.default_rng(3)
+    for i, js in enumerate(chosen):
+        for k, j in enumerate(js):
+            pc = corridor.pieces[j]
+            assert isinstance(pc.shape, Sphere | Cone)
+            pts = rng.uniform(pc.lo, pc.hi, size=(5000, 3))
+            inside = pts[pc.shape.sdf(pts) <= 0]
+            assert np.all(inside @ planes[i, k, :3] <= planes[i, k, 3] + 1e-7)
