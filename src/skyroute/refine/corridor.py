@@ -263,7 +263,7 @@ class Corridor:
             for i, d, plane in zip(segs, *self._separate(j, a[segs], b[segs], segs), strict=True):
                 forced = (int(i), int(j)) in self._forced
                 if plane is not None and (forced or d - self.scenario.vehicle.radius < self.reach):
-                    cand[i].append((-math.inf if forced else d, int(j), plane, d))
+                    cand[i].append(((0 if forced else 1, d), int(j), plane, d))
         for i in range(m):
             for k, (_, j, plane, d) in enumerate(sorted(cand[i], key=lambda c: c[0])[: self.slots]):
                 out[i, k] = plane

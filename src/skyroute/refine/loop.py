@@ -23,7 +23,7 @@ from .corridor import Corridor
 from .model import TERM_ORDER, ModelKey, RefineNLP, model_for
 from .verify import Tolerances, Verification, verify
 
-SLOTS = 2
+SLOTS = 3
 """Separating planes per segment: the nearest convex pieces within reach (every plane is two rows, and
 IPOPT's cost per iteration grows with the rows; a piece a solution enters is pinned for the next round)."""
 SAMPLES = 3
@@ -158,22 +158,26 @@ class Setup:
         planes[..., -1] = -self.scale
         return planes
 
-    def set_planes(self, model: RefineNLP, p: np.ndarray, planes: np.ndarray, chosen: list[list[int]],
-                   corridor: Corridor) -> None:
+    def set_planes(self, model: RefineNLP, p: np.ndarray, planes: np.ndarray, clearance: np.ndarray,
+                   chosen: list[list[int]], corridor: Corridor) -> None:
         """Write the corridor's planes into ``p``: constraint offset ``r + margin``, ramp weights per group.
 
-        A shape split into several convex pieces shares one ramp among them (each piece weighs
-        1 / pieces in the slot), so splitting a shape does not multiply its cost.
+        Where the linearisation path itself is closer than ``r + margin`` to a piece (a lattice edge
+        along a face), the offset is half its own clearance beyond ``r`` (at least 1% of the margin, which
+        IPOPT's tolerance and FCL's contact test both resolve): the path stays a (nearly) feasible
+        start, and every solution is still collision-free. A shape split into several convex pieces
+        shares one ramp among them (each piece weighs 1 / pieces in the slot), so splitting a shape does
+        not multiply its cost.
         """
         lay = model.parameters.slices
-        offset = self.scenario.vehicle.radius + self.margin
+        r = self.scenario.vehicle.radius
         out = self.empty_planes(model)
         weights = np.zeros((self.n - 1, self.key.slots, 2))
         for i, js in enumerate(chosen):
             shapes = [(corridor.pieces[j].group, corridor.pieces[j].index) for j in js]
             for k, j in enumerate(js):
                 out[i, k, :-1] = planes[i, k, :-1]
-                out[i, k, -1] = planes[i, k, -1] + offset
+                out[i, k, -1] = planes[i, k, -1] + r + min(self.margin, max(0.5 * (clearance[i, k] - r), 0.01 * self.margin))
                 weights[i, k, 0 if corridor.pieces[j].group == "obstacles" else 1] = 1.0 / shapes.count(shapes[k])
         p[lay["planes"]] = out.ravel()
         p[lay["ramp_weights"]] = weights.ravel()
@@ -279,8 +283,8 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     rnd = 0
     while rnd < max_rounds:
         rnd += 1
-        planes, _, chosen = corridor.planes(path)
-        setup.set_planes(model, p, planes, chosen, corridor)
+        planes, clearance, chosen = corridor.planes(path)
+        setup.set_planes(model, p, planes, clearance, chosen, corridor)
         out.planes = sum(len(c) for c in chosen)
         sol = model.solve(x, p, lbx, ubx, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s

@@ -23,7 +23,7 @@ from ..core.geometry import path_length
 from ..core.plan import Plan, _jsonable
 from ..core.scenario import Scenario
 from ..errors import InfeasibleError, SolverError
-from .resample import min_spacing, prune, resample, straight_line, with_courses
+from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
 from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, course_deg, verify
 
 STAGES: tuple[str, ...] = ("resample", "smooth", "nlp")
@@ -349,12 +349,13 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     if not cold_start:
         t0 = time.perf_counter()
         pruned = prune(plan.waypoints, world, margin=2.0 * margin, cost=cost)
+        if len(pruned) > n // 2:  # the cost-aware shortcuts kept too many corners for N waypoints
+            pruned = prune(plan.waypoints, world, margin=2.0 * margin)
         lead = max(s_min, _length(pruned) / (n - 1))
         pruned = with_courses(pruned, world, lead=lead, margin=2.0 * margin)
         resampled = resample(pruned, n, min_spacing=s_min)
-        if len(resampled) != n:  # more pruned corners than N: take N evenly from the discrete path instead
-            resampled = resample(plan.waypoints, max(n, len(resampled)), min_spacing=s_min)
-            n = len(resampled)
+        if len(resampled) != n:  # more corners than N: N points evenly along the path (the NLP keeps N)
+            resampled = resample_uniform(pruned, n)
         record("resample", resampled, f"pruned to {len(pruned)} vertices, {n} waypoints", t0)
         start_path = resampled
         if "smooth" in stages:

@@ -10,6 +10,7 @@ proportion to their length.
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numpy as np
@@ -132,7 +133,7 @@ def resample(path: np.ndarray, n: int, *, min_spacing: float = 0.0) -> np.ndarra
     """``n`` waypoints along a polyline, keeping its corners, spacing as even as the corners allow.
 
     Each piece of the polyline gets ``k_j >= 1`` equal sub-segments with ``sum k_j = n - 1``, allotted
-    by largest remainder in proportion to length, then rebalanced so that no sub-segment is shorter than
+    so that the longest sub-segment is as short as possible, then rebalanced so that no sub-segment is shorter than
     ``min_spacing`` where the piece is long enough (a piece shorter than ``min_spacing`` stays whole).
 
     Parameters
@@ -153,14 +154,16 @@ def resample(path: np.ndarray, n: int, *, min_spacing: float = 0.0) -> np.ndarra
     if n - 1 <= pieces:
         return p
     L = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    share = L / L.sum() * (n - 1)
-    k = np.maximum(1, np.floor(share).astype(int))
-    while k.sum() > n - 1:  # floors of tiny pieces were raised to 1: take back from the longest
-        j = int(np.argmax(np.where(k > 1, L / k, -np.inf)))
-        k[j] -= 1
-    remainder = share - k
-    for j in np.argsort(-remainder)[: n - 1 - k.sum()]:
+    # Each piece gets one sub-segment, then each further one goes to the piece whose sub-segments are
+    # longest: this minimises the largest spacing (a proportional share cannot, once short pieces
+    # have each taken their one).
+    k = np.ones(pieces, dtype=int)
+    heap = [(-L[j], j) for j in range(pieces)]
+    heapq.heapify(heap)
+    for _ in range(n - 1 - pieces):
+        _, j = heapq.heappop(heap)
         k[j] += 1
+        heapq.heappush(heap, (-L[j] / k[j], j))
     if min_spacing > 0:
         # Move sub-segments from pieces whose spacing is below the bound to the piece with most room.
         for _ in range(int(k.sum())):
@@ -175,6 +178,16 @@ def resample(path: np.ndarray, n: int, *, min_spacing: float = 0.0) -> np.ndarra
         t = np.arange(1, k[j] + 1)[:, None] / k[j]
         out.append(p[j] + t * (p[j + 1] - p[j]))
     return np.vstack(out)
+
+
+def resample_uniform(path: np.ndarray, n: int) -> np.ndarray:
+    """``n`` waypoints evenly spaced in arc length along a polyline (m); corners between them are cut."""
+    from ..core.geometry import arc_length
+
+    p = _dedupe(np.asarray(path, float))
+    s = arc_length(p)
+    t = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
 
 
 def with_courses(path: np.ndarray, world: CollisionWorld, *, lead: float, margin: float = 0.0) -> np.ndarray:
