@@ -49,7 +49,11 @@ def main(spec: dict) -> dict:
     again = skyroute.refine(plan)
     resolve, resolve_cpu = time.perf_counter() - t, time.process_time() - c
     rep = traj.report
+    from skyroute.refine.verify import verify
+
+    plan_ok = verify(scenario, plan.waypoints, plan.problem.world).ok
     return row | {
+        "plan verified": plan_ok,
         "status": rep.status.value, "success": rep.status.value == "SUCCESS" and traj.verification.ok,
         "usable": bool(traj) and traj.verification.ok, "first call s": round(first, 4), "first call cpu s": round(first_cpu, 4),
         "re-solve s": round(resolve, 4), "re-solve cpu s": round(resolve_cpu, 4), "re-solve status": again.status.value,

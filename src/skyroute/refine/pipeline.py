@@ -413,11 +413,6 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
             verification = replace(verification, ok=False, failures=(*verification.failures, out.message))
         rec = StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), nlp_message, time.perf_counter() - t0,
                           verification)
-        if verification.ok and records and rec.cost.objective > records[0].cost.objective * (1 + 1e-9):
-            nlp_message = (f"{nlp_message}; its weighted cost {rec.cost.objective:.6g} is above the discrete plan's "
-                           f"{records[0].cost.objective:.6g}")
-            rec = replace(rec, message=nlp_message, verification=replace(
-                verification, ok=False, failures=(*verification.failures, "weighted cost above the discrete plan's")))
         records.append(rec)
     else:
         nlp_message = "the nlp stage was not requested"
@@ -451,6 +446,14 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
     """
     last = records[-1]
     if last.name == "nlp" and last.verification is not None and last.verification.ok:
+        # The NLP's verified result stands unless an earlier stage is cheaper under the same cost model and
+        # verifies too (the NLP is local: from the smoothed start it can settle above the plan's basin).
+        for rec in sorted((r for r in records[:-1] if r.cost.objective < last.cost.objective * (1 - 1e-9)),
+                          key=lambda r: r.cost.objective):
+            rec = check(rec)
+            if rec.verification.ok:
+                return rec, _FALLBACK[rec.name], (f"{nlp_message}; its weighted cost {last.cost.objective:.6g} is above "
+                                                  f"the {rec.name} path's {rec.cost.objective:.6g}, which is returned instead")
         return last, RefineStatus.SUCCESS, nlp_message
     if not request_infeasible:  # an infeasible request: no stage can pass, so none is checked
         for rec in sorted((r for r in records if r.name != "nlp"), key=lambda r: (r.cost.objective, -records.index(r))):
