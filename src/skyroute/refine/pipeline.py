@@ -392,12 +392,30 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         setup = Setup(scenario, cost, n, margin=margin, l_min=l_min, l_max=l_max, ref_length=ref_len,
                       ipopt_options=ipopt_options)
         _progress(progress, "nlp", "building the model" if not _cached(setup) else "re-using the cached model")
-        try:
-            out = optimise(setup, world, start_path, reach=reach, max_rounds=max_rounds, deadline=deadline,
-                           tolerances=tol, on_round=lambda r, msg: _progress(progress, "nlp", msg))
-        except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
-            raise SolverError(f"IPOPT failed to run: {exc}") from exc
+        def run(path, what):
+            _progress(progress, "nlp", f"from {what}")
+            try:
+                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, deadline=deadline,
+                                tolerances=tol, on_round=lambda r, msg: _progress(progress, "nlp", msg))
+            except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
+                raise SolverError(f"IPOPT failed to run: {exc}") from exc
+
+        out = run(start_path, "the smoothed plan")
         iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
+        plan_cost = records[0].cost.objective if records and records[0].name == "discrete" else math.inf
+        if (has_path and not cold_start and time.perf_counter() < deadline
+                and (not out.verified or cost.evaluate(out.waypoints).objective > plan_cost)):
+            # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
+            # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
+            # resampled evenly, stays in that basin.
+            alt = run(resample_uniform(plan.waypoints, n), "the plan resampled evenly (second start)")
+            iterations, solve_time, rounds = iterations + alt.iterations, solve_time + alt.solve_time_s, rounds + alt.rounds
+            if alt.verified and (not out.verified or cost.evaluate(alt.waypoints).objective
+                                 < cost.evaluate(out.waypoints).objective):
+                alt.message += (f" (second start: the plan resampled evenly; both starts took {rounds} rounds, "
+                                f"{iterations} IPOPT iterations)")
+                alt.build_s, alt.built = out.build_s, out.built
+                out = alt
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
@@ -446,10 +464,10 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
     """
     last = records[-1]
     if last.name == "nlp" and last.verification is not None and last.verification.ok:
-        # The NLP's verified result stands unless an earlier stage is cheaper under the same cost model and
+        # The NLP's verified result stands unless the discrete plan is cheaper under the same cost model and
         # verifies too (the NLP is local: from the smoothed start it can settle above the plan's basin).
-        for rec in sorted((r for r in records[:-1] if r.cost.objective < last.cost.objective * (1 - 1e-9)),
-                          key=lambda r: r.cost.objective):
+        for rec in [r for r in records[:1] if r.name == "discrete"
+                    and r.cost.objective < last.cost.objective - 1e-9 * max(1.0, abs(last.cost.objective))]:
             rec = check(rec)
             if rec.verification.ok:
                 return rec, _FALLBACK[rec.name], (f"{nlp_message}; its weighted cost {last.cost.objective:.6g} is above "
