@@ -1,4 +1,4 @@
-"""Trajectory refinement: resample, convex smoothing (cvxpy/OSQP), NLP (CasADi/IPOPT), verification (FCL).
+"""Trajectory refinement: resample, convex smoothing (OSQP), corridor NLP (CasADi/IPOPT), verification (FCL).
 
 ``skyroute.refine(plan, ...)`` calls :func:`refine`; the module itself is callable so that the
 subpackage and the function share one name. Heavy backends load on first use only.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 import types
 
-# Results and the verifier load no numerical backend (casadi and cvxpy load inside ``refine`` only).
+# Results and the verifier load no numerical backend (casadi and osqp load inside ``refine`` only).
 from .pipeline import RefineStatus as RefineStatus
 from .pipeline import SolveReport as SolveReport
 from .pipeline import StageRecord as StageRecord
