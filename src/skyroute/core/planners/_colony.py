@@ -81,8 +81,6 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from ..plan import Plan, Status, Termination, iterations_to_converge
 from ..problem import Problem
@@ -208,6 +206,8 @@ class ColonyGraph:
             w = self.edge.take(flat) + turn_weight * self.turn.take(frm % H * H + hs) + _TINY
             virtual = n1 * H  # the goal states lead to one virtual node through their terminal objective
             goal_states = lat.goal * H + np.arange(H)
+            from scipy.sparse import csr_matrix  # here, not at import: `skyroute validate` needs no scipy
+            from scipy.sparse.csgraph import dijkstra
             rev = csr_matrix((np.concatenate([w, turn_weight * self.terminal + _TINY]),
                               (np.concatenate([to, np.full(H, virtual)]), np.concatenate([frm, goal_states]))),
                              shape=(virtual + 1, virtual + 1))
@@ -250,6 +250,8 @@ class ColonyGraph:
         terminal[1:] = problem.terminal_objective(np.degrees(rep) % 360.0)
 
         # Reverse searches from the goal: steps (walk cap, reachability) and cost-to-go (heuristic).
+        from scipy.sparse import csr_matrix  # here, not at import: `skyroute validate` needs no scipy
+        from scipy.sparse.csgraph import dijkstra
         rev_hops = csr_matrix((np.ones(src.size), (dst, src)), shape=(n, n))
         hops = dijkstra(rev_hops, directed=True, indices=lat.goal, unweighted=True)
         rev_cost = csr_matrix((e_obj[src, slot] + _TINY, (dst, src)), shape=(n, n))

@@ -5,8 +5,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from ..plan import Plan, Status, Termination
 from ..problem import Problem
@@ -114,6 +112,8 @@ def _heading_state_search(problem: Problem, max_transitions: int):
         cols.append(np.array([T]))
         vals.append(np.array([run_cost[lat.start]]))
     rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
+    from scipy.sparse import csr_matrix  # here, not at import: `skyroute validate` needs no scipy
+    from scipy.sparse.csgraph import dijkstra
     G = csr_matrix((vals + _TINY, (rows, cols)), shape=(T + 1, T + 1))
     dist, pred = dijkstra(G, directed=True, indices=lat.start * H, return_predecessors=True)
     if not np.isfinite(dist[T]):
@@ -157,6 +157,8 @@ def _node_search(problem: Problem):
     n, k = lat.mask.shape
     src, slot = np.nonzero(lat.mask)
     dst = lat.neighbors[src, slot]
+    from scipy.sparse import csr_matrix  # here, not at import: `skyroute validate` needs no scipy
+    from scipy.sparse.csgraph import dijkstra
     G = csr_matrix((problem.edge_objective[src, slot] + _TINY, (src, dst)), shape=(n, n))
     dist, pred = dijkstra(G, directed=True, indices=lat.start, return_predecessors=True)
     if not np.isfinite(dist[lat.goal]):
