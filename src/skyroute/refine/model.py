@@ -60,9 +60,9 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "acceptable_constr_viol_tol": 1e-8,
     "acceptable_iter": 2,
     "mu_strategy": "adaptive",
-    # The first round (and a restart after pinning) is a cold IPOPT start from the start path; a
-    # continuation round, given the previous multipliers, uses a second solver with IPOPT's warm start
-    # (built on first use): warm options on every round stalled or declared corridors infeasible.
+    # Every round starts at the previous round's solution; IPOPT's multiplier warm start
+    # (warm_start_init_point) stalled or declared re-linearised corridors infeasible in tests, so the
+    # multipliers passed are ignored unless a caller turns it on.
     # The KKT systems are small: MUMPS's permutation and scaling cost more than they save.
     "mumps_permuting_scaling": 0,
     "mumps_scaling": 0,
@@ -254,28 +254,13 @@ class RefineNLP:
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
         self._callback = _deadline_callback(ca, xvec.numel(), gvec.numel(), P.numel())
-        self._nlp = {"x": xvec, "p": P, "f": J, "g": gvec}
-        self._solver = ca.nlpsol("skyroute_refine", "ipopt", self._nlp,
+        self._solver = ca.nlpsol("skyroute_refine", "ipopt", {"x": xvec, "p": P, "f": J, "g": gvec},
                                  {"ipopt": opts, "print_time": False, "error_on_fail": False, "expand": True,
                                   "iteration_callback": self._callback})
-        self._warm = None
         self._g = ca.Function("g", [xvec, P], [gvec])
         self.n_variables = int(xvec.numel())
         self.n_constraints = int(gvec.numel())
         self.build_s = time.perf_counter() - t0
-
-    def _warm_solver(self):
-        """The same NLP under IPOPT's warm start (small initial barrier, multipliers kept), built on first use."""
-        import casadi as ca
-
-        if self._warm is None:
-            opts = dict(self.ipopt_options)
-            opts.update({"warm_start_init_point": "yes", "mu_init": 1e-4, "warm_start_bound_push": 1e-6,
-                         "warm_start_slack_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6})
-            self._warm = ca.nlpsol("skyroute_refine_warm", "ipopt", self._nlp,
-                                   {"ipopt": opts, "print_time": False, "error_on_fail": False, "expand": True,
-                                    "iteration_callback": self._callback})
-        return self._warm
 
     def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Constraint values at scaled ``x`` with parameters ``p``."""
@@ -289,13 +274,11 @@ class RefineNLP:
         self._callback.deadline = deadline
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        solver = self._solver
         if lam_g0 is not None:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
-            solver = self._warm_solver()
-        sol = solver(**args)
+        sol = self._solver(**args)
         elapsed = time.perf_counter() - t0
-        stats = solver.stats()
+        stats = self._solver.stats()
         x = np.asarray(sol["x"], float).ravel()
         status = str(stats.get("return_status", "unknown"))
         success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and bool(np.all(np.isfinite(x)))
