@@ -126,16 +126,23 @@ def extrude_polygon(vertices: np.ndarray, z0: float, z1: float) -> tuple[np.ndar
     return verts, np.vstack(tris)
 
 
-def _circle_polygon(center, radius: float, inscribed: bool = False) -> np.ndarray:
+def circle_polygon(center, radius: float, inscribed: bool = False) -> np.ndarray:
     """Regular polygon around a circle: circumscribed (contains it) or inscribed (inside it)."""
     t = np.linspace(0.0, 2 * np.pi, SEGMENTS, endpoint=False)
     r = radius if inscribed else radius / np.cos(np.pi / SEGMENTS)
     return np.asarray(center, float) + r * np.column_stack([np.cos(t), np.sin(t)])
 
 
+def ellipse_polygon(center, radii) -> np.ndarray:
+    """Polygon around a 2D ellipse (circumscribed, like :func:`circle_polygon`): FCL's ellipse."""
+    t = np.linspace(0, 2 * np.pi, SEGMENTS, endpoint=False)
+    k = 1.0 / np.cos(np.pi / SEGMENTS)
+    return np.asarray(center) + k * np.column_stack([radii[0] * np.cos(t), radii[1] * np.sin(t)])
+
+
 def _annulus_mesh(shape: Annulus, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
-    outer = _circle_polygon(shape.center, shape.r_outer)
-    inner = _circle_polygon(shape.center, shape.r_inner, inscribed=True) if shape.r_inner > 0 else None
+    outer = circle_polygon(shape.center, shape.r_outer)
+    inner = circle_polygon(shape.center, shape.r_inner, inscribed=True) if shape.r_inner > 0 else None
     if inner is None:
         return extrude_polygon(outer, z0, z1)
     m = SEGMENTS
@@ -178,10 +185,7 @@ def fcl_geometry(shape: Shape, dim: int, zlim: tuple[float, float]) -> tuple[obj
         return fcl.Cone(shape.radius, shape.height), np.asarray(shape.base, float) + [0.0, 0.0, 0.5 * shape.height]
     if isinstance(shape, Ellipsoid):
         if len(shape.radii) == 2:  # an ellipse in 2D: a slab-thick ellipsoid would not be a prism; tessellate
-            t = np.linspace(0, 2 * np.pi, SEGMENTS, endpoint=False)
-            k = 1.0 / np.cos(np.pi / SEGMENTS)
-            poly = np.asarray(shape.center) + k * np.column_stack([shape.radii[0] * np.cos(t), shape.radii[1] * np.sin(t)])
-            return _bvh(*extrude_polygon(poly, z0, z1)), np.zeros(3)
+            return _bvh(*extrude_polygon(ellipse_polygon(shape.center, shape.radii), z0, z1)), np.zeros(3)
         return fcl.Ellipsoid(*shape.radii), np.asarray(shape.center, float)
     if isinstance(shape, Prism):
         lo = z0 if (dim == 2 or shape.z_min is None) else shape.z_min

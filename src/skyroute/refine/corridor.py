@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.collision import SEGMENTS, fcl_geometry, triangulate_polygon
+from ..core.collision import SEGMENTS, circle_polygon, ellipse_polygon, fcl_geometry, triangulate_polygon
 from ..core.geometry import Annulus, Box, Circle, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
 from ..core.scenario import Scenario
 
@@ -59,12 +59,6 @@ def _polygon_pieces(vertices: np.ndarray) -> list[np.ndarray]:
     return [v[list(t)] for t in triangulate_polygon(v)]
 
 
-def _circle_polygon(center, radius: float, inscribed: bool) -> np.ndarray:
-    t = np.linspace(0.0, 2 * np.pi, SEGMENTS, endpoint=False)
-    r = radius if inscribed else radius / math.cos(math.pi / SEGMENTS)
-    return np.asarray(center, float) + r * np.column_stack([np.cos(t), np.sin(t)])
-
-
 def _convex_shapes(shape: Shape, dim: int) -> list[Shape]:
     """Convex shapes (with exact SDFs) covering ``shape`` as FCL represents it; [] for a mesh."""
     if isinstance(shape, Mesh):
@@ -73,20 +67,17 @@ def _convex_shapes(shape: Shape, dim: int) -> list[Shape]:
     if isinstance(shape, Prism):
         return [Prism(vertices=[tuple(p) for p in piece], **z) for piece in _polygon_pieces(np.asarray(shape.vertices))]
     if isinstance(shape, Annulus):
-        outer = _circle_polygon(shape.center, shape.r_outer, inscribed=False)
+        outer = circle_polygon(shape.center, shape.r_outer)
         if shape.r_inner <= 0:
             return [Prism(vertices=[tuple(p) for p in outer], **z)]
-        inner = _circle_polygon(shape.center, shape.r_inner, inscribed=True)
+        inner = circle_polygon(shape.center, shape.r_inner, inscribed=True)
         pieces = []
         for i in range(SEGMENTS):
             j = (i + 1) % SEGMENTS
             pieces.append(Prism(vertices=[tuple(outer[i]), tuple(outer[j]), tuple(inner[j]), tuple(inner[i])], **z))
         return pieces
     if isinstance(shape, Ellipsoid) and len(shape.radii) == 2:
-        t = np.linspace(0, 2 * np.pi, SEGMENTS, endpoint=False)
-        k = 1.0 / math.cos(math.pi / SEGMENTS)
-        poly = np.asarray(shape.center) + k * np.column_stack([shape.radii[0] * np.cos(t), shape.radii[1] * np.sin(t)])
-        return [Prism(vertices=[tuple(p) for p in poly])]
+        return [Prism(vertices=[tuple(p) for p in ellipse_polygon(shape.center, shape.radii)])]
     return [shape]
 
 

@@ -349,6 +349,11 @@ def _segment_function(ca, key: ModelKey):
     return ca.Function("segment", [a, b, pl, rw, common], outs)
 
 
+def is_cached(key: ModelKey) -> bool:
+    """Whether the model for ``key`` is already built in this process."""
+    return key in _CACHE
+
+
 def model_for(key: ModelKey) -> tuple[RefineNLP, bool]:
     """The process-wide cached model for ``key`` (built on first use); also whether it was built now."""
     if key in _CACHE:

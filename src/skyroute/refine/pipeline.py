@@ -203,12 +203,6 @@ def _progress(progress, stage: str, message: str) -> None:
         progress(stage, message)
 
 
-def _cached(setup) -> bool:
-    from .model import _CACHE
-
-    return setup.key in _CACHE
-
-
 def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple[str, ...]:
     if isinstance(time_limit, bool) or not isinstance(time_limit, int | float) or not math.isfinite(time_limit) \
             or time_limit <= 0:
@@ -383,6 +377,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         nlp_message = f"infeasible request: {reason}"
     elif "nlp" in stages:
         from .loop import Setup, optimise
+        from .model import is_cached
 
         t0 = time.perf_counter()
         # The corridor holds planes for pieces within reach of each segment: those the ramps see
@@ -391,7 +386,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + margin
         setup = Setup(scenario, cost, n, margin=margin, l_min=l_min, l_max=l_max, ref_length=ref_len,
                       ipopt_options=ipopt_options)
-        _progress(progress, "nlp", "building the model" if not _cached(setup) else "re-using the cached model")
+        _progress(progress, "nlp", "building the model" if not is_cached(setup.key) else "re-using the cached model")
         def run(path, what):
             _progress(progress, "nlp", f"from {what}")
             try:
@@ -403,15 +398,14 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         out = run(start_path, "the smoothed plan")
         iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
         plan_cost = records[0].cost.objective if records and records[0].name == "discrete" else math.inf
-        if (has_path and not cold_start and time.perf_counter() < deadline
-                and (not out.verified or cost.evaluate(out.waypoints).objective > plan_cost)):
+        out_cost = cost.evaluate(out.waypoints).objective
+        if has_path and not cold_start and time.perf_counter() < deadline and (not out.verified or out_cost > plan_cost):
             # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
             # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
             # resampled evenly, stays in that basin.
             alt = run(resample_uniform(plan.waypoints, n), "the plan resampled evenly (second start)")
             iterations, solve_time, rounds = iterations + alt.iterations, solve_time + alt.solve_time_s, rounds + alt.rounds
-            if alt.verified and (not out.verified or cost.evaluate(alt.waypoints).objective
-                                 < cost.evaluate(out.waypoints).objective):
+            if alt.verified and (not out.verified or cost.evaluate(alt.waypoints).objective < out_cost):
                 alt.message += (f" (second start: the plan resampled evenly; both starts took {rounds} rounds, "
                                 f"{iterations} IPOPT iterations)")
                 alt.build_s, alt.built = out.build_s, out.built
