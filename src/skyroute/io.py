@@ -20,9 +20,12 @@ def scenario_from_dict(data: Any, *, source: str | None = None, base_dir: Path |
     """Build a validated ``Scenario`` from plain data; every failure is a ``ScenarioError`` naming the field."""
     if not isinstance(data, dict):
         raise ScenarioError("the document must be a table/mapping of scenario fields", source=source)
+    from .geo import localized
+
     token = BASE_DIR.set(str(base_dir))
     try:
-        return Scenario.model_validate(data)
+        with localized(data, base_dir=base_dir) as local:  # geodetic entries, DEM, airspace -> ENU
+            return Scenario.model_validate(local)
     except ScenarioError as exc:
         message = str(exc)
         if exc.field and message.startswith(f"{exc.field}: "):

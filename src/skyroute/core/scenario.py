@@ -8,6 +8,7 @@ YAML with the same fields, see ``skyroute.io``), so a field path in an error mes
 from __future__ import annotations
 
 import math
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -18,6 +19,10 @@ from ..errors import ScenarioError
 from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
 
 Vec = tuple[FiniteFloat, ...]
+# The local heightmap (x, y, z) that skyroute.geo sampled from a `terrain.dem` GeoTIFF while a scenario
+# is validated (a DEM is resampled about the scenario's origin and bounds, which the Terrain table
+# alone does not know). A context variable for the reason given at geometry.BASE_DIR.
+DEM_GRID: ContextVar[tuple | None] = ContextVar("skyroute_dem_grid", default=None)
 
 
 class Bounds(_Model):
@@ -80,8 +85,10 @@ class AltitudeBand(_Model):
 
 
 class Vehicle(_Model):
-    """Vehicle: collision ``radius`` (m), ``speed`` (m/s), turn/climb/dive limits (deg), altitude band, range (m)."""
+    """Vehicle: ``kind`` (fixed_wing | multirotor, for export), collision ``radius`` (m), ``speed`` (m/s),
+    turn/climb/dive limits (deg), altitude band, range (m)."""
 
+    kind: Literal["fixed_wing", "multirotor"] = "fixed_wing"
     radius: NonNegFloat = 0.0
     speed: PositiveFloat = 35.0
     max_turn_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 45.0
@@ -114,17 +121,27 @@ class Hill(_Model):
 
 
 class Terrain(_Model):
-    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]) or analytic ``hills``."""
+    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]), a GeoTIFF
+    ``dem`` (needs an [origin]; sampled every ``dem_spacing`` m, default its own pixel size) or ``hills``."""
 
     file: str | None = None
+    dem: str | None = None
+    dem_spacing: PositiveFloat | None = None
     hills: tuple[Hill, ...] = ()
     base: FiniteFloat = 0.0
     _grid: tuple | None = PrivateAttr(default=None)  # (x, y, z) of the heightmap file
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
-        if self.file is None and not self.hills:
-            raise ValueError("give either a heightmap `file` or a list of `hills`")
+        if self.file is None and self.dem is None and not self.hills:
+            raise ValueError("give either a heightmap `file`, a GeoTIFF `dem` or a list of `hills`")
+        if self.file is not None and self.dem is not None:
+            raise ValueError("give a heightmap `file` or a GeoTIFF `dem`, not both")
+        if self.dem is not None:
+            grid = DEM_GRID.get()
+            if grid is None:
+                raise ValueError("a `dem` is read by skyroute.load_scenario / scenario_from_dict, about an [origin]")
+            self._grid = grid
         if self.file is not None:
             base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
             path = Path(self.file) if Path(self.file).is_absolute() else base / self.file
@@ -172,7 +189,7 @@ class Terrain(_Model):
 
 
 class Origin(_Model):
-    """Geodetic origin of the local ENU frame, for export: degrees and metres above mean sea level."""
+    """Geodetic origin of the local ENU frame (export, ``geodetic`` positions, DEM): degrees, metres AMSL."""
 
     lat: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
     lon: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
