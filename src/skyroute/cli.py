@@ -110,6 +110,7 @@ def plan(
         result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
     data = result.to_dict()
     data["scenario_file"] = str(Path(file).resolve())
+    _add_geodetic(data, scenario)
     _write_json(out / "plan.json", data)
     _print_plan(result, out / "plan.json")
     if plot:
@@ -126,6 +127,7 @@ def plan(
                              progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
         tdata = traj.to_dict()
         tdata["scenario_file"] = str(Path(file).resolve())
+        _add_geodetic(tdata, scenario)
         _write_json(out / "trajectory.json", tdata)
         rep = traj.report
         out_console.print(f"refine: [bold]{rep.status}[/bold] — {rep.message or 'ok'}; wrote {out / 'trajectory.json'}")
@@ -135,6 +137,13 @@ def plan(
             plot_trajectory(traj, result, out / "trajectory.png")
         if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
             raise typer.Exit(EXIT_NO_PATH)
+
+
+def _add_geodetic(data: dict, scenario) -> None:
+    if scenario.origin is not None and data.get("waypoints"):
+        from .geo import geodetic_waypoints
+
+        data["geodetic"] = geodetic_waypoints(scenario, data["waypoints"])
 
 
 def _print_plan(result, path: Path) -> None:
@@ -328,21 +337,43 @@ def _plain(x):
 @app.command()
 def export(
     result: Path = typer.Argument(..., help="trajectory.json or plan.json"),
-    fmt: str = typer.Option("qgc", "--format", help="qgc | csv | geojson"),
+    fmt: str = typer.Option("qgc", "--format", help="qgc | ardupilot | csv | geojson | kml"),
     origin: str | None = typer.Option(None, help="geodetic origin LAT,LON,ALT (deg, deg, m AMSL); default: the scenario's"),
     scenario: Path | None = typer.Option(None, help="scenario file (default: the one recorded in the result)"),
     altitude_frame: str = typer.Option("relative", help="relative (to home = origin) | amsl"),
     altitude: float = typer.Option(100.0, help="flight altitude (m) for 2D paths"),
+    end: str | None = typer.Option(None, help="rtl | land (default: rtl for a fixed wing, land for a multirotor)"),
+    tolerance: float | None = typer.Option(None, help="cross-track tolerance (m) of the waypoint decimation"),
+    max_spacing: float | None = typer.Option(None, help="longest leg between waypoints (m); default ten trajectory samples"),
+    fence_obstacles: bool = typer.Option(False, "--fence-obstacles", help="also fence the obstacles"),
     out: Path | None = typer.Option(None, help="output file (default: beside the input)"),
 ) -> None:
-    """Export a plan or trajectory for a flight stack: QGroundControl .plan, CSV or GeoJSON."""
+    """Export a plan or trajectory for a flight stack: QGroundControl .plan, ArduPilot .waypoints, CSV, GeoJSON or KML."""
     from .export import Origin, export_file
     from .io import load_scenario
 
+    for name, value in (("--tolerance", tolerance), ("--max-spacing", max_spacing)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            _fail(f"{name}: must be a number of metres > 0, got {value!r}")
     o = Origin.parse(origin) if origin else None
     sc = load_scenario(scenario) if scenario else None
-    path = export_file(result, fmt, origin=o, scenario=sc, out=out, altitude_frame=altitude_frame, altitude_m=altitude)
+    path = export_file(result, fmt, origin=o, scenario=sc, out=out, altitude_frame=altitude_frame, altitude_m=altitude,
+                       end=end, tolerance_m=tolerance, max_spacing_m=max_spacing, fence_obstacles=fence_obstacles)
     out_console.print(f"wrote {path}")
+
+
+@app.command("import")
+def import_mission(
+    mission: Path = typer.Argument(..., help="mission file (.plan or .waypoints)"),
+    out: Path = typer.Option(..., help="scenario file to write (.toml, .json or .yaml)"),
+) -> None:
+    """An existing mission as a scenario: first/last waypoint -> start/goal, fence -> no-fly zones, home -> origin."""
+    from .geo.mission_import import import_mission as read_mission
+    from .geo.mission_import import save_scenario_data
+
+    data = read_mission(mission)
+    path = save_scenario_data(data, out)
+    out_console.print(f"wrote {path} (start, goal, {len(data.get('no_fly', []))} no-fly zone(s)); plan it with `skyroute plan {path}`")
 
 
 @app.command()
@@ -369,6 +400,10 @@ def bench(
 
 def main() -> None:
     """Entry point: turns library errors into one line and an exit code, never a traceback."""
+    import warnings
+
+    # One line per warning ("warning: <message>"), like the errors, not Python's two-line format.
+    warnings.formatwarning = lambda message, *args, **kwargs: f"warning: {message}\n"
     try:
         rc = app(standalone_mode=False)
         # Click returns the code of a typer.Exit raised inside a command instead of raising it.

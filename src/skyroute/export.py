@@ -1,16 +1,22 @@
-"""Mission export: QGroundControl ``.plan``, CSV and GeoJSON from a plan or trajectory JSON.
+"""Mission export: QGroundControl ``.plan``, ArduPilot ``.waypoints``, CSV, GeoJSON and KML.
 
 Coordinates go from the scenario's local ENU frame (metres) to WGS-84 through ``pymap3d`` about a
 geodetic origin (the scenario's ``[origin]`` or ``--origin LAT,LON,ALT``).
 
-Altitude frame: QGroundControl items are written in ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (frame 3, metres
-above the home position, which is the origin) by default, or ``MAV_FRAME_GLOBAL`` (frame 0, metres
-AMSL = origin altitude + ENU z) with ``altitude_frame="amsl"``. The chosen frame is stated in the
-file (``skyrouteAltitudeFrame``) as well as in each item's ``frame``. 2D paths fly at a constant
-``altitude_m``.
+A mission is flyable as written (``skyroute.geo.mission``): a take-off item at the start (fixed wing or
+multirotor by ``vehicle.kind``), the trajectory decimated to its turn points plus a maximum spacing,
+each waypoint with an acceptance radius from the turn radius, then return-to-launch (fixed wing) or a
+landing at the goal (multirotor). Home is the ground point below the start. The RTL leg and the
+landing descent are flown by the flight stack and are not part of the verified route.
 
-No-fly zones become exclusion geofences: circles for round footprints, polygons otherwise; an annulus is
-fenced by its outer circle (QGroundControl has no ring fence), which is conservative.
+Altitude frame: items are written in ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` (frame 3, metres above home) by
+default, or ``MAV_FRAME_GLOBAL`` (frame 0, metres AMSL) with ``altitude_frame="amsl"``. The chosen frame
+is stated in the .plan (``skyrouteAltitudeFrame``) as well as in each item's ``frame``. 2D paths fly at
+a constant ``altitude_m`` above home.
+
+No-fly zones (and, with ``fence_obstacles``, obstacles) become exclusion geofences: circles for round
+footprints, polygons otherwise; an annulus is fenced by its outer circle (there is no ring fence), which
+is conservative.
 """
 
 from __future__ import annotations
@@ -77,42 +83,94 @@ def _lift(waypoints: np.ndarray, altitude_m: float) -> np.ndarray:
     return np.column_stack([w, np.full(len(w), altitude_m)]) if w.shape[1] == 2 else w
 
 
-def to_qgc_plan(waypoints, origin: Origin, *, scenario=None, speed_mps: float = 20.0,
-                altitude_frame: str = "relative", altitude_m: float = 100.0) -> dict:
-    """A QGroundControl ``.plan`` document (mission items with MAV_CMD_NAV_WAYPOINT, geofence, rally)."""
+def _mission(waypoints, scenario, vehicle, altitude_m, end, tolerance_m, max_spacing_m):
+    from .core.scenario import Vehicle
+    from .geo.mission import build_mission
+
+    flat = np.asarray(waypoints).ndim == 2 and np.asarray(waypoints).shape[1] == 2
+    enu = _lift(waypoints, altitude_m)
+    vehicle = vehicle or (scenario.vehicle if scenario is not None else Vehicle())
+    terrain = getattr(scenario, "terrain", None) if not flat else None
+    home_z, land_z = (terrain.height(enu[[0, -1], :2]) if terrain is not None else (0.0, 0.0))
+    if tolerance_m is None:
+        tolerance_m = max(1.0, 0.002 * float(np.sum(np.linalg.norm(np.diff(enu, axis=0), axis=1))))
+    return build_mission(enu, vehicle, home_z=float(home_z), land_z=float(land_z), end=end,
+                         tolerance=tolerance_m, max_spacing=max_spacing_m)
+
+
+def _altitude(g_alt: float, home_alt: float, altitude_frame: str) -> float:
+    # Relative altitude is the geodetic height above home, so Earth curvature is accounted for.
+    return float(g_alt - home_alt) if altitude_frame == "relative" else float(g_alt)
+
+
+def _items(mission, origin: Origin, altitude_frame: str):
+    """(command, frame, params[7] with NaN) per mission item, and home (lat, lon, alt AMSL)."""
+    from .geo.mission import MAV_CMD
+
+    home = enu_to_geodetic(mission.home[None], origin)[0]
+    frame = FRAMES[altitude_frame]
+    out = []
+    for kind, xyz, p in mission.items:
+        if xyz is None:  # RTL: no position
+            out.append((MAV_CMD[kind], 2, [*p, 0.0, 0.0, 0.0]))
+            continue
+        g = enu_to_geodetic(np.asarray(xyz, float)[None], origin)[0]
+        out.append((MAV_CMD[kind], frame, [*p, float(g[0]), float(g[1]), _altitude(g[2], home[2], altitude_frame)]))
+    return out, home
+
+
+def to_qgc_plan(waypoints, origin: Origin, *, scenario=None, vehicle=None, speed_mps: float | None = None,
+                altitude_frame: str = "relative", altitude_m: float = 100.0, end: str | None = None,
+                tolerance_m: float | None = None, max_spacing_m: float | None = None,
+                fence_obstacles: bool = False) -> dict:
+    """A flyable QGroundControl ``.plan``: take-off, decimated waypoints (m, ENU in), RTL/land, geofence.
+
+    ``tolerance_m`` is the decimation's cross-track tolerance (default 0.2 % of the path, at least 1 m),
+    ``max_spacing_m`` the longest leg (default ten trajectory samples); ``end`` rtl | land.
+    """
     if altitude_frame not in FRAMES:
         raise ScenarioError(f"must be one of {sorted(FRAMES)}, got {altitude_frame!r}", field="altitude_frame")
-    enu = _lift(waypoints, altitude_m)
-    geo = enu_to_geodetic(enu, origin)
-    frame = FRAMES[altitude_frame]
-    items = []
-    for k, g in enumerate(geo):
-        # Relative altitude is the geodetic height above home, so Earth curvature is accounted for.
-        alt = float(g[2] - origin.alt) if altitude_frame == "relative" else float(g[2])
-        items.append({
-            "type": "SimpleItem", "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT, "doJumpId": k + 1,
-            "frame": frame, "params": [0, 0, 0, None, float(g[0]), float(g[1]), alt],
-            "Altitude": alt, "AltitudeMode": 1 if altitude_frame == "relative" else 2, "AMSLAltAboveTerrain": None,
-        })
+    mission = _mission(waypoints, scenario, vehicle, altitude_m, end, tolerance_m, max_spacing_m)
+    items, home = _items(mission, origin, altitude_frame)
+    mode = 1 if altitude_frame == "relative" else 2  # QGC AltitudeMode: 1 relative, 2 AMSL
+    plan_items = []
+    for k, (cmd, frame, params) in enumerate(items):
+        item = {"type": "SimpleItem", "autoContinue": True, "command": cmd, "doJumpId": k + 1, "frame": frame,
+                "params": [None if isinstance(v, float) and np.isnan(v) else v for v in params]}
+        if frame != 2:
+            item.update({"Altitude": params[6], "AltitudeMode": mode, "AMSLAltAboveTerrain": None})
+        plan_items.append(item)
+    v = vehicle or (scenario.vehicle if scenario is not None else None)
+    speed = float(speed_mps if speed_mps is not None else (v.speed if v is not None else 20.0))
+    multirotor = mission.kind == "multirotor"
     return {
         "fileType": "Plan",
         "version": 1,
         "groundStation": "QGroundControl",
-        "skyrouteAltitudeFrame": "relative to home (the origin)" if altitude_frame == "relative" else "AMSL",
+        "skyrouteAltitudeFrame": "relative to home (the ground below the start)" if altitude_frame == "relative" else "AMSL",
         "mission": {
-            "version": 2, "firmwareType": 12, "vehicleType": 1, "cruiseSpeed": float(speed_mps), "hoverSpeed": 5,
-            "globalPlanAltitudeMode": 1 if altitude_frame == "relative" else 2,
-            "plannedHomePosition": [origin.lat, origin.lon, origin.alt],
-            "items": items,
+            # MAV_TYPE: 1 fixed wing, 2 quadrotor; firmware 12 = PX4.
+            "version": 2, "firmwareType": 12, "vehicleType": 2 if multirotor else 1,
+            "cruiseSpeed": speed, "hoverSpeed": speed if multirotor else 5.0,
+            "globalPlanAltitudeMode": mode,
+            "plannedHomePosition": [float(home[0]), float(home[1]), float(home[2])],
+            "items": plan_items,
         },
-        "geoFence": _geofence(scenario, origin) if scenario is not None else {"version": 2, "circles": [], "polygons": []},
+        "geoFence": _geofence(scenario, origin, fence_obstacles) if scenario is not None else {"version": 2, "circles": [], "polygons": []},
         "rallyPoints": {"version": 2, "points": []},
     }
 
 
-def _geofence(scenario, origin: Origin) -> dict:
+def _fenced(scenario, obstacles: bool):
+    shapes = list(scenario.no_fly)
+    if obstacles:
+        shapes += list(scenario.obstacles)
+    return shapes
+
+
+def _geofence(scenario, origin: Origin, obstacles: bool = False) -> dict:
     circles, polygons = [], []
-    for shape in scenario.no_fly:
+    for shape in _fenced(scenario, obstacles):
         if shape.type in ("circle", "cylinder", "sphere", "annulus"):
             c = np.r_[np.asarray(shape.center, float)[:2], 0.0]
             r = shape.r_outer if shape.type == "annulus" else shape.radius
@@ -123,6 +181,38 @@ def _geofence(scenario, origin: Origin) -> dict:
             g = enu_to_geodetic(np.column_stack([ring, np.zeros(len(ring))]), origin)
             polygons.append({"polygon": g[:, :2].tolist(), "inclusion": False, "version": 1})
     return {"version": 2, "circles": circles, "polygons": polygons}
+
+
+def mavlink_mission(waypoints, origin: Origin, *, scenario=None, vehicle=None, altitude_frame: str = "relative",
+                    altitude_m: float = 100.0, end: str | None = None, tolerance_m: float | None = None,
+                    max_spacing_m: float | None = None) -> list:
+    """The mission as pymavlink ``MISSION_ITEM`` messages (seq 0 = home, AMSL), ready for upload or a file."""
+    from pymavlink import mavutil
+
+    if altitude_frame not in FRAMES:
+        raise ScenarioError(f"must be one of {sorted(FRAMES)}, got {altitude_frame!r}", field="altitude_frame")
+    mission = _mission(waypoints, scenario, vehicle, altitude_m, end, tolerance_m, max_spacing_m)
+    items, home = _items(mission, origin, altitude_frame)
+    extra = (mavutil.mavlink.MAV_MISSION_TYPE_MISSION,) if mavutil.mavlink20() else ()
+    rows = [(MAV_CMD_NAV_WAYPOINT, 0, [0.0, 0.0, 0.0, 0.0, float(home[0]), float(home[1]), float(home[2])])] + items
+    msgs = []
+    for seq, (cmd, frame, params) in enumerate(rows):
+        p = [0.0 if np.isnan(v) else float(v) for v in params]  # ArduPilot files have no NaN: 0 = default
+        msgs.append(mavutil.mavlink.MAVLink_mission_item_message(0, 0, seq, frame, cmd, int(seq == 0), 1, *p, *extra))
+    return msgs
+
+
+def to_waypoints(waypoints, origin: Origin, **kwargs) -> str:
+    """ArduPilot / Mission Planner ``.waypoints`` text (QGC WPL 110) of :func:`mavlink_mission`'s items.
+
+    Written here rather than by pymavlink's saver, whose ``%f`` keeps 1e-6 deg (11 cm); 8 decimals keep 1 mm.
+    """
+    lines = ["QGC WPL 110"]
+    for m in mavlink_mission(waypoints, origin, **kwargs):
+        lines.append("\t".join([f"{m.seq}", f"{m.current}", f"{m.frame}", f"{m.command}",
+                                 *(f"{v:.6f}" for v in (m.param1, m.param2, m.param3, m.param4)),
+                                 f"{m.x:.8f}", f"{m.y:.8f}", f"{m.z:.4f}", f"{m.autocontinue}"]))
+    return "\n".join(lines) + "\n"
 
 
 def to_csv(waypoints, origin: Origin | None, *, times=None, altitude_m: float = 100.0) -> str:
@@ -142,22 +232,52 @@ def to_csv(waypoints, origin: Origin | None, *, times=None, altitude_m: float = 
     return buf.getvalue()
 
 
-def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0) -> dict:
+def _zones_lonlat(scenario, origin: Origin, obstacles: bool):
+    for shape in _fenced(scenario, obstacles) if scenario is not None else ():
+        ring = outline_xy(shape)
+        g = enu_to_geodetic(np.column_stack([ring, np.zeros(len(ring))]), origin)
+        kind = "no_fly" if any(shape is z for z in scenario.no_fly) else "obstacle"
+        yield kind, shape.name, [(float(x[1]), float(x[0])) for x in g]
+
+
+def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0, fence_obstacles: bool = False) -> dict:
     """GeoJSON FeatureCollection: the route as a LineString [lon, lat, alt AMSL], no-fly zones as Polygons."""
     geo = enu_to_geodetic(_lift(waypoints, altitude_m), origin)
     features = [{"type": "Feature", "properties": {"kind": "route"},
                  "geometry": {"type": "LineString", "coordinates": [[float(g[1]), float(g[0]), float(g[2])] for g in geo]}}]
-    for shape in getattr(scenario, "no_fly", ()):
-        ring = outline_xy(shape)
-        g = enu_to_geodetic(np.column_stack([ring, np.zeros(len(ring))]), origin)
-        features.append({"type": "Feature", "properties": {"kind": "no_fly", "name": shape.name},
-                         "geometry": {"type": "Polygon", "coordinates": [[[float(x[1]), float(x[0])] for x in g]]}})
+    for kind, name, ring in _zones_lonlat(scenario, origin, fence_obstacles):
+        features.append({"type": "Feature", "properties": {"kind": kind, "name": name},
+                         "geometry": {"type": "Polygon", "coordinates": [[list(p) for p in ring]]}})
     return {"type": "FeatureCollection", "features": features}
 
 
+def to_kml(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0, fence_obstacles: bool = False) -> str:
+    """KML text (fastkml): the route as an absolute-altitude LineString, no-fly zones as Polygons."""
+    import pygeoif
+    from fastkml import KML, Document, Placemark
+    from fastkml.enums import AltitudeMode
+    from fastkml.geometry import LineString
+
+    geo = enu_to_geodetic(_lift(waypoints, altitude_m), origin)
+    route = LineString(geometry=pygeoif.LineString([(float(g[1]), float(g[0]), float(g[2])) for g in geo]),
+                       altitude_mode=AltitudeMode.absolute)
+    marks = [Placemark(name="route", kml_geometry=route)]
+    for kind, name, ring in _zones_lonlat(scenario, origin, fence_obstacles):
+        marks.append(Placemark(name=name or kind, description=kind, geometry=pygeoif.Polygon(ring)))
+    name = getattr(scenario, "name", "skyroute route")
+    return KML(features=[Document(name=name, features=marks)]).to_string(prettyprint=True)
+
+
+FORMATS = {"qgc": ".plan", "ardupilot": ".waypoints", "csv": ".csv", "geojson": ".geojson", "kml": ".kml"}
+
+
 def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, scenario=None, out: Path | None = None,
-                altitude_frame: str = "relative", altitude_m: float = 100.0) -> Path:
-    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | csv | geojson); returns the written path."""
+                altitude_frame: str = "relative", altitude_m: float = 100.0, end: str | None = None,
+                tolerance_m: float | None = None, max_spacing_m: float | None = None,
+                fence_obstacles: bool = False) -> Path:
+    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | ardupilot | csv | geojson | kml); returns the path."""
+    if fmt not in FORMATS:
+        raise ScenarioError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", field="format")
     try:
         data = json.loads(Path(result_json).read_text())
     except FileNotFoundError:
@@ -177,18 +297,19 @@ def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, sc
     if origin is None and fmt != "csv":
         raise ScenarioError("no geodetic origin: give --origin LAT,LON,ALT or add an [origin] table to the scenario", field="origin")
     waypoints = np.asarray(data["waypoints"], float)
-    speed = scenario.vehicle.speed if scenario is not None else 20.0
-    stem = Path(result_json).with_suffix("")
+    path = out or Path(result_json).with_suffix(FORMATS[fmt])
+    mission = {"altitude_m": altitude_m, "end": end, "tolerance_m": tolerance_m, "max_spacing_m": max_spacing_m}
     if fmt == "qgc":
-        path = out or stem.with_suffix(".plan")
-        doc = to_qgc_plan(waypoints, origin, scenario=scenario, speed_mps=speed, altitude_frame=altitude_frame, altitude_m=altitude_m)
+        doc = to_qgc_plan(waypoints, origin, scenario=scenario, altitude_frame=altitude_frame,
+                          fence_obstacles=fence_obstacles, **mission)
         path.write_text(json.dumps(doc, indent=2))
+    elif fmt == "ardupilot":
+        path.write_text(to_waypoints(waypoints, origin, scenario=scenario, altitude_frame=altitude_frame, **mission))
     elif fmt == "csv":
-        path = out or stem.with_suffix(".csv")
         path.write_text(to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m))
     elif fmt == "geojson":
-        path = out or stem.with_suffix(".geojson")
-        path.write_text(json.dumps(to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m), indent=2))
+        doc = to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles)
+        path.write_text(json.dumps(doc, indent=2))
     else:
-        raise ScenarioError(f"unknown format {fmt!r}; use qgc, csv or geojson", field="format")
+        path.write_text(to_kml(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles))
     return path
