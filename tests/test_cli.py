@@ -89,7 +89,8 @@ def test_export_and_report(tmp_path):
     proc = run("export", str(tmp_path / "plan.json"), "--format", "qgc", "--origin", "47.4,8.5,500")
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "plan.plan").read_text())
-    assert doc["fileType"] == "Plan" and doc["mission"]["items"][0]["command"] == 16
+    items = doc["mission"]["items"]  # take-off, waypoints, return to launch
+    assert doc["fileType"] == "Plan" and [items[0]["command"], items[1]["command"], items[-1]["command"]] == [22, 16, 20]
     assert len(doc["geoFence"]["circles"]) + len(doc["geoFence"]["polygons"]) == 2
     assert_one_line_error(run("export", str(tmp_path / "plan.json"), "--format", "geojson"), "origin")
     proc = run("report", str(tmp_path))

@@ -27,15 +27,21 @@ def test_qgc_plan_structure_and_frames():
     doc = to_qgc_plan(w, ORIGIN, scenario=s, speed_mps=35)
     assert doc["fileType"] == "Plan" and doc["version"] == 1
     items = doc["mission"]["items"]
-    assert [it["command"] for it in items] == [16, 16, 16]
-    assert all(it["frame"] == 3 and len(it["params"]) == 7 for it in items)
-    # Relative frame: geodetic height above home, which is ENU z up to Earth curvature (8 cm at 1 km).
-    assert np.allclose([it["params"][6] for it in items], [100, 150, 200], atol=0.2)
-    lat_lon_alt = np.array([[it["params"][4], it["params"][5], ORIGIN.alt + it["params"][6]] for it in items])
+    # Take-off (fixed wing by default), the three turn points, return to launch.
+    assert [it["command"] for it in items] == [22, 16, 16, 16, 20]
+    assert all(len(it["params"]) == 7 for it in items) and [it["frame"] for it in items] == [3, 3, 3, 3, 2]
+    # Home is the ground below the start; relative altitudes are geodetic heights above it, which are
+    # ENU heights above the ground there up to Earth curvature (8 cm at 1 km).
+    ground = float(s.terrain.height(w[:1])[0])
+    home = doc["mission"]["plannedHomePosition"]
+    assert home[2] == pytest.approx(ORIGIN.alt + ground, abs=0.01)
+    wps = items[1:-1]
+    assert np.allclose([it["params"][6] for it in wps], w[:, 2] - ground, atol=0.2)
+    lat_lon_alt = np.array([[it["params"][4], it["params"][5], home[2] + it["params"][6]] for it in wps])
     assert np.max(np.abs(geodetic_to_enu(lat_lon_alt, ORIGIN) - w)) < 0.01
     amsl = to_qgc_plan(w, ORIGIN, altitude_frame="amsl")["mission"]["items"]
-    assert all(it["frame"] == 0 for it in amsl)
-    assert amsl[0]["params"][6] == pytest.approx(ORIGIN.alt + 100, abs=0.01)
+    assert all(it["frame"] == 0 for it in amsl[:-1])
+    assert amsl[1]["params"][6] == pytest.approx(ORIGIN.alt + 100, abs=0.01)
     fence = doc["geoFence"]
     assert len(fence["circles"]) == 1 and fence["circles"][0]["circle"]["radius"] == 220 and not fence["circles"][0]["inclusion"]
     json.dumps(doc)

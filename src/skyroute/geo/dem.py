@@ -61,8 +61,10 @@ def sample_dem(path: Path, name: str, origin: GeoOrigin, lo_xy, hi_xy, spacing: 
                 cx, cy = geo[:, 1], geo[:, 0]
             else:
                 cx, cy = (np.asarray(v) for v in warp("EPSG:4326", ds.crs, geo[:, 1], geo[:, 0]))
-            col, row = ~ds.transform * (cx, cy)
-            col, row = np.asarray(col) - 0.5, np.asarray(row) - 0.5  # pixel centres sit at +0.5
+            inv = ~ds.transform
+            # Pixel centres sit at +0.5 of the affine transform's pixel-corner coordinates.
+            col = inv.a * cx + inv.b * cy + inv.c - 0.5
+            row = inv.d * cx + inv.e * cy + inv.f - 0.5
             if (col.min() < -0.5 or row.min() < -0.5 or col.max() > ds.width - 0.5 or row.max() > ds.height - 0.5):
                 b = ds.bounds
                 raise _fail(name, f"does not cover the scenario bounds (they span lat {geo[:, 0].min():.6f}..{geo[:, 0].max():.6f}, "
