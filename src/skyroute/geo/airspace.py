@@ -46,12 +46,19 @@ def _features_geojson(path: Path, field: str) -> list[tuple[str | None, dict, An
 
 
 def _features_kml(path: Path, field: str) -> list[tuple[str | None, dict, Any]]:
+    import logging
+
     import fastkml
 
+    log = logging.getLogger("fastkml")
+    level = log.level
+    log.setLevel(logging.CRITICAL)  # its validator logs multi-line XML; we raise one line instead
     try:
-        doc = fastkml.KML.parse(path)
+        doc = fastkml.KML.parse(path, validate=True)
     except Exception as exc:  # lxml/fastkml raise many types for a bad file
         raise ScenarioError(f"{path.name} cannot be read as KML: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", field=field) from None
+    finally:
+        log.setLevel(level)
     out = []
     for pm in fastkml.find_all(doc, of_type=fastkml.Placemark):
         props = {}
