@@ -344,7 +344,7 @@ def export(
     altitude: float = typer.Option(100.0, help="flight altitude (m) for 2D paths"),
     end: str | None = typer.Option(None, help="rtl | land (default: rtl for a fixed wing, land for a multirotor)"),
     tolerance: float | None = typer.Option(None, help="cross-track tolerance (m) of the waypoint decimation"),
-    max_spacing: float | None = typer.Option(None, help="longest leg between waypoints (m); default ten trajectory samples"),
+    max_spacing: float | None = typer.Option(None, help="longest leg between waypoints (m); default twelve trajectory samples"),
     fence_obstacles: bool = typer.Option(False, "--fence-obstacles", help="also fence the obstacles"),
     out: Path | None = typer.Option(None, help="output file (default: beside the input)"),
 ) -> None:

@@ -126,7 +126,7 @@ def to_qgc_plan(waypoints, origin: Origin, *, scenario=None, vehicle=None, speed
     """A flyable QGroundControl ``.plan``: take-off, decimated waypoints (m, ENU in), RTL/land, geofence.
 
     ``tolerance_m`` is the decimation's cross-track tolerance (default 0.2 % of the path, at least 1 m),
-    ``max_spacing_m`` the longest leg (default ten trajectory samples); ``end`` rtl | land.
+    ``max_spacing_m`` the longest leg (default twelve trajectory samples); ``end`` rtl | land.
     """
     if altitude_frame not in FRAMES:
         raise ScenarioError(f"must be one of {sorted(FRAMES)}, got {altitude_frame!r}", field="altitude_frame")

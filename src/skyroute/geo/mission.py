@@ -16,6 +16,7 @@ import numpy as np
 
 G = 9.80665  # m/s^2
 DEFAULT_BANK_DEG = 30.0  # a fixed wing's bank when the scenario states no turn limit
+SAMPLES_PER_LEG = 12  # default longest leg, in trajectory samples
 MAV_CMD = {"waypoint": 16, "rtl": 20, "land": 21, "takeoff": 22}
 
 
@@ -101,7 +102,8 @@ def build_mission(waypoints, vehicle, *, home_z: float = 0.0, land_z: float = 0.
 
     ``waypoints`` (n, 3) ENU m; ``home_z``, ``land_z`` the ground heights (m) below start and goal;
     ``end`` rtl | land (default: rtl for a fixed wing, land for a multirotor); ``max_spacing`` (m)
-    defaults to ten trajectory samples (the median spacing times 10).
+    defaults to twelve median trajectory sample spacings, so that a straight leg keeps fewer than one
+    waypoint per ten samples.
     """
     w = np.asarray(waypoints, float)
     kind = getattr(vehicle, "kind", "fixed_wing")
@@ -112,7 +114,7 @@ def build_mission(waypoints, vehicle, *, home_z: float = 0.0, land_z: float = 0.
         raise ScenarioError(f"must be rtl or land, got {end!r}", field="end")
     steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
     if max_spacing is None:
-        max_spacing = 10.0 * float(np.median(steps[steps > 0])) if np.any(steps > 0) else 1.0
+        max_spacing = SAMPLES_PER_LEG * float(np.median(steps[steps > 0])) if np.any(steps > 0) else 1.0
     keep = decimate(w, tolerance, max_spacing)
     pts = w[keep]
     floor = max(float(getattr(vehicle, "radius", 0.0)), 1.0)
