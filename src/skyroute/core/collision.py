@@ -35,6 +35,7 @@ from .geometry import (
     sdf_gradient,
     union_sdf,
 )
+from .meshio import winding_numbers as _mesh_winding
 from .scenario import Scenario
 
 _CURVED = (Cone, Ellipsoid)  # convex primitives whose FCL (GJK) distances need refining
@@ -58,21 +59,11 @@ def _bvh(vertices: np.ndarray, triangles: np.ndarray) -> fcl.BVHModel:
 
 
 def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Generalised winding number of points (n, 3) w.r.t. a triangle soup (m, 3, 3): +-1 inside a closed mesh, 0 outside."""
-    out = np.zeros(len(points))
-    chunk = max(1, 2_000_000 // max(len(triangles_xyz), 1))
-    for start in range(0, len(points), chunk):
-        q = points[start : start + chunk]
-        a, b, c = (triangles_xyz[None, :, k, :] - q[:, None, :] for k in range(3))
-        la, lb, lc = (np.sqrt(np.einsum("nmj,nmj->nm", v, v)) for v in (a, b, c))
-        det = np.einsum("nmj,nmj->nm", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("nmj,nmj->nm", a, b) * lc + np.einsum("nmj,nmj->nm", b, c) * la
-               + np.einsum("nmj,nmj->nm", c, a) * lb)
-        # A point in a triangle's plane gets 0 from it, not +-1/2 by the sign of a rounding error, so a
-        # point on the surface has |winding| 1/2 (at most 3/4 on an edge), never 1.
-        ang = np.where(np.abs(det) <= 1e-12 * la * lb * lc, 0.0, np.arctan2(det, den))
-        out[start : start + chunk] = ang.sum(axis=1) / (2.0 * np.pi)
-    return out
+    """Winding number of points (n, 3) w.r.t. a closed triangle mesh (m, 3, 3): +-1 inside, 0 outside, 1/2 on a face.
+
+    Linear in points and triangles (``meshio.winding_numbers``: signed ray crossings on a grid index).
+    """
+    return _mesh_winding(triangles_xyz, points)
 
 
 def tessellation_error(shape: Shape) -> float:

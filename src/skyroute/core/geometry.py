@@ -28,14 +28,18 @@ from pydantic import (
     model_validator,
 )
 
+from ..limits import COORD_MAX_M
+
 _INF = math.inf
 # Folder that relative file names (meshes, heightmaps) resolve against while a scenario is validated.
 # A context variable rather than pydantic's validation context, because Scenario's own __init__ (which
 # pydantic also calls from model_validate) cannot forward that context.
 BASE_DIR: ContextVar[str] = ContextVar("skyroute_base_dir", default=".")
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+# Every coordinate and length is bounded by limits.COORD_MAX_M, so that sums, squares and products of a
+# few of them stay finite in float64 (bounds of 1e308 would overflow the first extent computed).
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False, ge=-COORD_MAX_M, le=COORD_MAX_M)]
+PositiveFloat = Annotated[float, Field(gt=0, le=COORD_MAX_M, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, le=COORD_MAX_M, allow_inf_nan=False)]
 
 
 class _Model(BaseModel):
@@ -486,6 +490,7 @@ class Mesh(Shape):
     _vertices: np.ndarray = PrivateAttr()
     _triangles: np.ndarray = PrivateAttr()
     _fcl: object = PrivateAttr(default=None)
+    _tri_xyz: np.ndarray | None = PrivateAttr(default=None)
 
     @property
     def dims(self):
@@ -500,13 +505,10 @@ class Mesh(Shape):
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
-        from .meshio import load_mesh
+        from .meshio import load_mesh, resolve_mesh_path
 
         base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
-        path = Path(self.file)
-        if not path.is_absolute():
-            path = base / path
-        vertices, triangles = load_mesh(path)
+        vertices, triangles = load_mesh(resolve_mesh_path(self.file, base))
         self._vertices = vertices * self.scale + np.asarray(self.offset)
         self._triangles = triangles
         return self
@@ -522,25 +524,12 @@ class Mesh(Shape):
         return self._triangles
 
     def winding_number(self, points: np.ndarray) -> np.ndarray:
-        """Generalised winding number (+-1 inside a closed mesh, by its orientation; 0 outside), vectorised over points."""
-        p = _as_points(points, 3)
-        tri = self._vertices[self._triangles]  # (m, 3, 3)
-        out = np.zeros(len(p))
-        for start in range(0, len(p), 2048):
-            q = p[start : start + 2048]
-            a = tri[None, :, 0, :] - q[:, None, :]
-            b = tri[None, :, 1, :] - q[:, None, :]
-            c = tri[None, :, 2, :] - q[:, None, :]
-            la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
-            det = np.einsum("nmj,nmj->nm", a, np.cross(b, c))
-            den = (
-                la * lb * lc
-                + np.einsum("nmj,nmj->nm", a, b) * lc
-                + np.einsum("nmj,nmj->nm", b, c) * la
-                + np.einsum("nmj,nmj->nm", c, a) * lb
-            )
-            out[start : start + 2048] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
-        return out
+        """Winding number (+-1 inside a closed mesh, by its orientation; 0 outside), linear in points and triangles."""
+        from .meshio import winding_numbers
+
+        if self._tri_xyz is None:
+            self._tri_xyz = self._vertices[self._triangles]  # (m, 3, 3), one array so its index is cached
+        return winding_numbers(self._tri_xyz, _as_points(points, 3))
 
     def sdf(self, points):
         from .collision import mesh_unsigned_distance

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import limits
 from ..errors import ScenarioError
 from .collision import CollisionWorld
 from .scenario import Scenario
@@ -42,6 +43,18 @@ def default_resolution(scenario: Scenario, target_nodes: int | None = None) -> f
     # Round up to a 1-2-2.5-5 number so lattices stay on readable coordinates.
     mag = 10 ** math.floor(math.log10(res))
     return float(min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
+
+
+def check_size(scenario: Scenario, resolution: float) -> None:
+    """Refuse, before allocating, a lattice over ``limits`` in points or estimated memory (exact integers)."""
+    points = limits.grid_points(scenario.bounds.lo, scenario.bounds.hi, resolution)
+    hint = f"; at {resolution:g} m; use a coarser resolution or "
+    try:
+        limits.check("lattice_points", points, field="resolution")
+        limits.check("lattice_bytes", limits.lattice_bytes(points, scenario.dim), field="resolution")
+    except ScenarioError as exc:
+        message = str(exc).removeprefix("resolution: ").replace("; use ", hint, 1)
+        raise ScenarioError(message, field="resolution") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,10 +110,9 @@ class Lattice:
         if not math.isfinite(res) or res <= 0:
             raise ScenarioError(f"must be a positive number of metres, got {resolution!r}", field="resolution")
         lo, hi = scenario.bounds.lo, scenario.bounds.hi
+        check_size(scenario, res)
         shape = tuple(int(math.floor((top - bottom) / res + 1e-9)) + 1 for bottom, top in zip(lo, hi, strict=True))
-        n_grid = int(np.prod(shape))
-        if n_grid > 5_000_000:
-            raise ScenarioError(f"{res} m gives {n_grid:,} lattice points; use a coarser resolution", field="resolution")
+        n_grid = math.prod(shape)
         dim = scenario.dim
         idx = np.indices(shape).reshape(dim, -1).T
         grid = lo + idx * res

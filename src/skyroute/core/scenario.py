@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
 
 from ..errors import ScenarioError
+from ..limits import LENGTH_MIN_M
 from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
 
 Vec = tuple[FiniteFloat, ...]
@@ -32,6 +33,9 @@ class Bounds(_Model):
             raise ValueError("min and max must have the same number of coordinates (2 for 2D, 3 for 3D)")
         if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
             raise ValueError(f"every min coordinate must be below max, got min={list(self.min)} max={list(self.max)}")
+        small = [hi - lo for lo, hi in zip(self.min, self.max, strict=True) if hi - lo < LENGTH_MIN_M]
+        if small:
+            raise ValueError(f"the world is {small[0]:.3g} m across on one axis, below {LENGTH_MIN_M} m; give bounds in metres")
         return self
 
     @property
