@@ -27,13 +27,48 @@ EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
-    err_console.print(f"error: {message}", markup=False)
+    from .limits import one_line
+
+    err_console.print(one_line(f"error: {message}"), markup=False)
     raise typer.Exit(code)
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default))
+    text = json.dumps(data, indent=2, allow_nan=False, default=_json_default)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    except OSError as exc:
+        _fail(f"--out: cannot write {path}: {exc.strerror or exc}")
+
+
+def _check_out(out: Path, option: str = "--out") -> None:
+    """Before any work: ``out`` is (or can be made) a writable folder with room for a small file."""
+    if out.exists() and not out.is_dir():
+        _fail(f"{option}: {out} exists and is not a folder; give a folder name")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".skyroute-write-test-{os.getpid()}"
+        with open(probe, "wb") as f:
+            f.write(b"\0" * 4096)
+            f.flush()
+            os.fsync(f.fileno())
+        probe.unlink()
+    except OSError as exc:
+        _fail(f"{option}: cannot write to {out}: {exc.strerror or exc}; give a writable folder")
+
+
+def _set_limits(max_lattice_points: int | None, allow_outside_paths: bool) -> None:
+    from . import limits
+    from .core.meshio import allow_outside_paths as allow
+
+    limits.override("lattice_points", max_lattice_points)
+    if allow_outside_paths:
+        allow(True)
+
+
+MAX_POINTS_HELP = "largest lattice (grid points; default 5,000,000 and a 4 GB memory estimate), see skyroute.limits"
+OUTSIDE_HELP = "let mesh files lie outside the scenario's folder"
 
 
 def _json_default(x):
@@ -55,10 +90,14 @@ def _weights_from(path: Path | None):
 
 
 @app.command()
-def validate(file: Path = typer.Argument(..., help="scenario file (.toml, .json, .yaml)")) -> None:
+def validate(
+    file: Path = typer.Argument(..., help="scenario file (.toml, .json, .yaml)"),
+    allow_outside_paths: bool = typer.Option(False, "--allow-outside-paths", help=OUTSIDE_HELP),
+) -> None:
     """Check a scenario file and print a one-screen summary."""
     from .io import load_scenario
 
+    _set_limits(None, allow_outside_paths)
     s = load_scenario(file)
     table = Table(title=f"{s.name} ({file})", show_header=False)
     table.add_row("dimension", f"{s.dim}D, bounds {list(s.bounds.min)} .. {list(s.bounds.max)} m")
@@ -85,17 +124,23 @@ def plan(
     file: Path = typer.Argument(..., help="scenario file"),
     planner: str = typer.Option("lattice", help="lattice | aco | aca"),
     resolution: float | None = typer.Option(None, help="lattice spacing (m); default from the world"),
-    seed: int | None = typer.Option(0, help="seed of stochastic planners"),
-    iterations: int | None = typer.Option(None, help="iteration budget of the colonies"),
+    seed: int | None = typer.Option(0, min=0, max=2**32 - 1, help="seed of stochastic planners"),
+    iterations: int | None = typer.Option(None, min=0, max=1_000_000, help="iteration budget of the colonies"),
     weights: Path | None = typer.Option(None, help="AHP judgments file giving the seven weights"),
     refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
     time_limit: float = typer.Option(10.0, "--time-limit", help="wall-time budget of refinement (s), model build included"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
+    max_lattice_points: int | None = typer.Option(None, "--max-lattice-points", min=1, help=MAX_POINTS_HELP),
+    allow_outside_paths: bool = typer.Option(False, "--allow-outside-paths", help=OUTSIDE_HELP),
 ) -> None:
     """Plan a global path (and refine it); writes plan.json (and trajectory.json)."""
     if not (math.isfinite(time_limit) and time_limit > 0):
         _fail(f"--time-limit: must be a number of seconds > 0, got {time_limit!r}")
+    if resolution is not None and not (math.isfinite(resolution) and resolution > 0):
+        _fail(f"--resolution: must be a number of metres > 0, got {resolution!r}")
+    _set_limits(max_lattice_points, allow_outside_paths)
+    _check_out(out)
     from .core.api import plan as make_plan
     from .core.plan import Termination
     from .core.planners import REGISTRY
@@ -106,6 +151,10 @@ def plan(
     scenario = load_scenario(file)
     w = _weights_from(weights)
     term = Termination(max_iterations=iterations) if iterations is not None else None
+    if resolution is not None:
+        from .core.lattice import check_size
+
+        check_size(scenario, resolution)  # the lattice's size, before the lattice (and any weights) is built
     with err_console.status(f"planning {scenario.name} with {planner}..."):
         result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
     data = result.to_dict()
@@ -189,11 +238,14 @@ def simulate(
     detection: float = typer.Option(6.0, help="normal sensor detection range (m)"),
     fault_range: float = typer.Option(2.0, help="detection range during a fault (m)"),
     no_expanded: bool = typer.Option(False, "--no-expanded", help="disable Paper B's expanded-influence rule during faults"),
-    seed: int | None = typer.Option(0, help="seed of any random disturbance"),
+    seed: int | None = typer.Option(0, min=0, max=2**32 - 1, help="seed of any random disturbance"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
+    allow_outside_paths: bool = typer.Option(False, "--allow-outside-paths", help=OUTSIDE_HELP),
 ) -> None:
     """Online local planning (Paper B): APF, Bug2 or APF+Bug2, optionally through sensor faults."""
+    _set_limits(None, allow_outside_paths)
+    _check_out(out)
     from .core.local import Bug2, PotentialField, PotentialFieldBug2, Sensor
     from .core.local import simulate as run_simulation
     from .io import load_scenario
@@ -227,12 +279,16 @@ def fly(
     strategy: str = typer.Option("local", help="local (APF+Bug2 around, rejoin) | window (re-plan + refine a window) | none"),
     planner: str = typer.Option("aca", help="global planner"),
     fault: list[str] | None = typer.Option(None, help="sensor fault interval START:END (s); repeatable"),
-    seed: int = typer.Option(0, help="seed"),
+    seed: int = typer.Option(0, min=0, max=2**32 - 1, help="seed"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
     animate: bool = typer.Option(False, "--animate", help="write flight.gif"),
+    max_lattice_points: int | None = typer.Option(None, "--max-lattice-points", min=1, help=MAX_POINTS_HELP),
+    allow_outside_paths: bool = typer.Option(False, "--allow-outside-paths", help=OUTSIDE_HELP),
 ) -> None:
     """Mission rehearsal: fly the refined global path, sense pop-up hazards, replan, rejoin; writes flight.json."""
+    _set_limits(max_lattice_points, allow_outside_paths)
+    _check_out(out)
     from .core.local import Sensor
     from .io import load_scenario
     from .online import fly as run_flight
@@ -279,8 +335,11 @@ def study(
     serial: bool = typer.Option(False, "--serial", help="run in this process (debugging)"),
     out: Path = typer.Option(Path("out"), help="output folder (results.csv is appended to and resumed)"),
     plot: bool = typer.Option(True, "--plot/--no-plot", help="write tornado and scatter figures"),
+    max_lattice_points: int | None = typer.Option(None, "--max-lattice-points", min=1, help=MAX_POINTS_HELP),
+    allow_outside_paths: bool = typer.Option(False, "--allow-outside-paths", help=OUTSIDE_HELP),
 ) -> None:
     """A weight-sensitivity / Monte-Carlo study; rows stream to OUT/results.csv and a rerun resumes."""
+    _set_limits(max_lattice_points, allow_outside_paths)
     from .weights.sensitivity import load_study, monte_carlo_stats, stability_intervals
     from .weights.study_exec import read_results, run_study
 
@@ -289,7 +348,7 @@ def study(
     if local_cluster is not None and local_cluster < 1:
         _fail(f"--local-cluster: need at least 1 worker, got {local_cluster}")
     st = load_study(file)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_out(out)
     csv_path = out / "results.csv"
     executor = "serial" if serial else ("dask" if (local_cluster or cluster) else "process")
     res = run_study(st, csv_path, executor=executor, workers=local_cluster or workers, cluster_address=cluster, progress=True)
@@ -334,14 +393,22 @@ def export(
     altitude_frame: str = typer.Option("relative", help="relative (to home = origin) | amsl"),
     altitude: float = typer.Option(100.0, help="flight altitude (m) for 2D paths"),
     out: Path | None = typer.Option(None, help="output file (default: beside the input)"),
+    force: bool = typer.Option(False, "--force", help="export a result whose status is not usable (marked unverified)"),
 ) -> None:
-    """Export a plan or trajectory for a flight stack: QGroundControl .plan, CSV or GeoJSON."""
+    """Export a plan or trajectory for a flight stack: QGroundControl .plan, CSV or GeoJSON.
+
+    Only a usable result (plan SUCCESS/APPROXIMATE, trajectory SUCCESS/FALLBACK_*, verification passed)
+    is exported; ``--force`` exports any other and marks the file unverified.
+    """
     from .export import Origin, export_file
     from .io import load_scenario
 
+    if out is not None and out.is_dir():
+        _fail(f"--out: {out} is a folder; give a file name")
     o = Origin.parse(origin) if origin else None
     sc = load_scenario(scenario) if scenario else None
-    path = export_file(result, fmt, origin=o, scenario=sc, out=out, altitude_frame=altitude_frame, altitude_m=altitude)
+    path = export_file(result, fmt, origin=o, scenario=sc, out=out, altitude_frame=altitude_frame, altitude_m=altitude,
+                       force=force)
     out_console.print(f"wrote {path}")
 
 
@@ -367,6 +434,13 @@ def bench(
     run_suite(suite, quick=quick)
 
 
+def _print_error(message: str) -> None:
+    """One line of at most ~300 characters on stderr, whatever the input put into the message."""
+    from .limits import one_line
+
+    err_console.print(one_line(message), markup=False, overflow="ignore", crop=False)
+
+
 def main() -> None:
     """Entry point: turns library errors into one line and an exit code, never a traceback."""
     try:
@@ -376,7 +450,14 @@ def main() -> None:
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except SkyrouteError as exc:
-        err_console.print(f"error: {exc}", markup=False)
+        _print_error(f"error: {exc}")
+        sys.exit(EXIT_BAD_INPUT)
+    except (OSError, UnicodeError) as exc:  # a file the user named: unreadable, a folder, not text, disk full
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        _print_error(f"error: {where}{getattr(exc, 'strerror', None) or exc}")
+        sys.exit(EXIT_BAD_INPUT)
+    except MemoryError:
+        _print_error("error: out of memory; use a coarser --resolution or a smaller world (see skyroute.limits)")
         sys.exit(EXIT_BAD_INPUT)
     except (KeyboardInterrupt, EOFError):
         err_console.print("interrupted", markup=False)
@@ -388,14 +469,14 @@ def main() -> None:
             ctx = getattr(exc, "ctx", None)
             if ctx is not None:
                 hint = f" (see `{ctx.command_path} --help`)"
-            err_console.print(f"error: {exc.format_message()}{hint}", markup=False)
+            _print_error(f"error: {exc.format_message()}{hint}")
             sys.exit(EXIT_BAD_INPUT)
         if type(exc).__name__ == "Abort":
             sys.exit(130)
         if os.environ.get("SKYROUTE_DEBUG"):
             raise
         msg = str(exc).splitlines()[0] if str(exc) else ""
-        err_console.print(f"internal error: {type(exc).__name__}: {msg} (set SKYROUTE_DEBUG=1 for the traceback)", markup=False)
+        _print_error(f"internal error: {type(exc).__name__}: {msg[:200]} (set SKYROUTE_DEBUG=1 for the traceback)")
         sys.exit(EXIT_INTERNAL)
 
 

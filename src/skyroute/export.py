@@ -155,17 +155,47 @@ def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 
     return {"type": "FeatureCollection", "features": features}
 
 
+USABLE = ("SUCCESS", "APPROXIMATE", "FALLBACK_SMOOTH", "FALLBACK_RESAMPLED", "FALLBACK_DISCRETE")
+"""Result statuses that carry a usable path (``bool(Status)`` / ``bool(RefineStatus)``)."""
+
+
+def unusable_reason(data: dict) -> str | None:
+    """Why a result document must not reach a flight stack (its status and first failure), or None."""
+    status = data.get("status")
+    verification = data.get("verification") if isinstance(data.get("verification"), dict) else {}
+    failures = verification.get("failures") or []
+    first = f"; first failure: {failures[0]}" if failures and isinstance(failures[0], str) else ""
+    if status not in USABLE:
+        message = data.get("message") if isinstance(data.get("message"), str) else ""
+        return f"status is {status!r}{first or (f' ({message})' if message else '')}"
+    if verification and verification.get("ok") is not True:
+        return f"status is {status!r} but verification failed{first}"
+    return None
+
+
 def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, scenario=None, out: Path | None = None,
-                altitude_frame: str = "relative", altitude_m: float = 100.0) -> Path:
-    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | csv | geojson); returns the written path."""
+                altitude_frame: str = "relative", altitude_m: float = 100.0, force: bool = False) -> Path:
+    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | csv | geojson); returns the written path.
+
+    A result whose status is not usable (see ``USABLE``) or whose verification failed raises
+    ``ScenarioError`` unless ``force``; a forced file is marked unverified (``skyrouteUnverified`` in QGC
+    and GeoJSON, a ``# UNVERIFIED`` first line in CSV).
+    """
+    from .io import read_text
+    from .limits import one_line
+
     try:
-        data = json.loads(Path(result_json).read_text())
-    except FileNotFoundError:
-        raise ScenarioError("file not found", source=str(result_json)) from None
+        data = json.loads(read_text(result_json, what="plan or trajectory JSON"))
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}", source=str(result_json)) from None
+    except RecursionError:
+        raise ScenarioError("JSON document is nested too deeply", source=str(result_json)) from None
     if not isinstance(data, dict) or "waypoints" not in data:
         raise ScenarioError("not a skyroute plan or trajectory (no 'waypoints')", source=str(result_json))
+    reason = unusable_reason(data)
+    if reason is not None and not force:
+        raise ScenarioError(one_line(f"{reason}; refusing to export an unverified path (--force exports it, marked unverified)", 260),
+                            source=str(result_json))
     if scenario is None and data.get("scenario_file"):
         from .io import load_scenario
 
@@ -176,19 +206,27 @@ def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, sc
         origin = Origin(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_amsl)
     if origin is None and fmt != "csv":
         raise ScenarioError("no geodetic origin: give --origin LAT,LON,ALT or add an [origin] table to the scenario", field="origin")
-    waypoints = np.asarray(data["waypoints"], float)
+    try:
+        waypoints = np.asarray(data["waypoints"], float)
+    except (TypeError, ValueError):
+        raise ScenarioError("must be a list of [x, y(, z)] numbers", field="waypoints", source=str(result_json)) from None
     speed = scenario.vehicle.speed if scenario is not None else 20.0
     stem = Path(result_json).with_suffix("")
+    mark = {"skyrouteUnverified": reason} if reason is not None else {}
     if fmt == "qgc":
         path = out or stem.with_suffix(".plan")
         doc = to_qgc_plan(waypoints, origin, scenario=scenario, speed_mps=speed, altitude_frame=altitude_frame, altitude_m=altitude_m)
-        path.write_text(json.dumps(doc, indent=2))
+        text = json.dumps({**mark, **doc}, indent=2)
     elif fmt == "csv":
         path = out or stem.with_suffix(".csv")
-        path.write_text(to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m))
+        text = (f"# UNVERIFIED: {reason}\n" if reason else "") + to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m)
     elif fmt == "geojson":
         path = out or stem.with_suffix(".geojson")
-        path.write_text(json.dumps(to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m), indent=2))
+        text = json.dumps({**mark, **to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m)}, indent=2)
     else:
         raise ScenarioError(f"unknown format {fmt!r}; use qgc, csv or geojson", field="format")
+    try:
+        Path(path).write_text(text)
+    except OSError as exc:
+        raise ScenarioError(f"cannot write {path}: {exc.strerror or exc}", field="out") from None
     return path

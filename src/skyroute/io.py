@@ -192,6 +192,8 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     source = str(path)
     fmt = FORMATS.get(path.suffix.lower())
+    if path.is_dir():
+        raise ScenarioError("is a directory, not a scenario file", source=source)
     if fmt is None:
         raise ScenarioError(f"unknown file type {limits.excerpt(path.suffix)}; use .toml, .json or .yaml", source=source)
     text = read_text(path, what="scenario file")

@@ -8,6 +8,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..errors import ScenarioError
+from ..limits import excerpt
 
 # Advice appended to pydantic's terse messages, keyed by its error type.
 _HINTS = {
@@ -49,7 +50,7 @@ def scenario_error(exc: ValidationError, data: Any, source: str | None = None) -
         return ScenarioError(_strip(str(inner), inner.field), field=_join(field, inner.field), source=source)
     msg = err["msg"]
     if err["type"] == "union_tag_invalid":
-        msg = f"unknown shape type {err['ctx'].get('tag')!r}; expected one of {err['ctx'].get('expected_tags')}"
+        msg = f"unknown shape type {excerpt(err['ctx'].get('tag'))}; expected one of {err['ctx'].get('expected_tags')}"
         field = _join(field, "type")  # the key to edit is the shape's `type`
     elif err["type"] == "union_tag_not_found":
         msg = "missing `type`; give one of circle, sphere, box, cylinder, cone, ellipsoid, prism, annulus, mesh"
@@ -57,7 +58,7 @@ def scenario_error(exc: ValidationError, data: Any, source: str | None = None) -
     else:
         msg = re.sub(r"^Value error, ", "", msg)
         if "input" in err and err["type"] not in ("missing",):
-            msg += f" (got {err['input']!r})" if not isinstance(err["input"], dict) else ""
+            msg += f" (got {excerpt(err['input'])})" if not isinstance(err["input"], dict) else ""
         hint = _HINTS.get(err["type"])
         if hint:
             msg += f"; {hint}"

@@ -15,7 +15,6 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import NamedTuple
 
 import numpy as np
@@ -107,12 +106,18 @@ def _parse_number(value: object, field: str) -> float:
         raise ScenarioError(f"must be a number, got {value!r}", field=field)
     if isinstance(value, int | float | np.integer | np.floating):
         return float(value)
-    if isinstance(value, str):
+    if isinstance(value, str) and len(value) <= 64:
+        # Numerator and denominator as floats: Fraction("1e999999999") would build a billion-digit integer.
+        num, slash, den = value.strip().partition("/")
         try:
-            return float(Fraction(value.strip()))
+            x = float(num) / float(den) if slash else float(num)
         except (ValueError, ZeroDivisionError):
-            pass
-    raise ScenarioError(f'must be a number or a fraction such as "1/3", got {value!r}', field=field)
+            x = math.nan
+        if math.isfinite(x):
+            return x
+    from ..limits import excerpt
+
+    raise ScenarioError(f'must be a finite number or a fraction such as "1/3", got {excerpt(value)}', field=field)
 
 
 def _parse_pair(key: str, criteria: tuple[str, ...], field: str) -> tuple[int, int]:

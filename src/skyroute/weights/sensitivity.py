@@ -412,6 +412,9 @@ def load_study(path: str | os.PathLike) -> Study:
     planners = _list_of(data["planners"], str, "planners", src)
     seeds = data.get("seeds", [0])
     if isinstance(seeds, int) and not isinstance(seeds, bool):
+        from ..limits import check
+
+        check("study_runs", seeds, field="seeds", source=src)  # before list(range(seeds)) is built
         seeds = list(range(_integer(seeds, "seeds", low=1, source=src)))
     seeds = _list_of(seeds, int, "seeds", src)
     refine = data.get("refine", False)
