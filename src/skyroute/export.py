@@ -271,21 +271,52 @@ def to_kml(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.
 FORMATS = {"qgc": ".plan", "ardupilot": ".waypoints", "csv": ".csv", "geojson": ".geojson", "kml": ".kml"}
 
 
+USABLE = ("SUCCESS", "APPROXIMATE", "FALLBACK_SMOOTH", "FALLBACK_RESAMPLED", "FALLBACK_DISCRETE")
+"""Result statuses that carry a usable path (``bool(Status)`` / ``bool(RefineStatus)``)."""
+
+
+def unusable_reason(data: dict) -> str | None:
+    """Why a result document must not reach a flight stack (its status and first failure), or None."""
+    status = data.get("status")
+    verification = data.get("verification") if isinstance(data.get("verification"), dict) else {}
+    failures = verification.get("failures") or []
+    first = f"; first failure: {failures[0]}" if failures and isinstance(failures[0], str) else ""
+    if status not in USABLE:
+        message = data.get("message") if isinstance(data.get("message"), str) else ""
+        return f"status is {status!r}{first or (f' ({message})' if message else '')}"
+    if verification and verification.get("ok") is not True:
+        return f"status is {status!r} but verification failed{first}"
+    return None
+
+
 def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, scenario=None, out: Path | None = None,
                 altitude_frame: str = "relative", altitude_m: float = 100.0, end: str | None = None,
                 tolerance_m: float | None = None, max_spacing_m: float | None = None,
-                fence_obstacles: bool = False) -> Path:
-    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | ardupilot | csv | geojson | kml); returns the path."""
+                fence_obstacles: bool = False, force: bool = False) -> Path:
+    """Export a ``plan.json``/``trajectory.json`` to ``fmt`` (qgc | ardupilot | csv | geojson | kml); returns the path.
+
+    A result whose status is not usable (see ``USABLE``) or whose verification failed raises
+    ``ScenarioError`` unless ``force``; a forced file is marked unverified (``skyrouteUnverified`` in QGC
+    and GeoJSON, a ``# UNVERIFIED`` first line in CSV, a leading XML comment in KML, and an ArduPilot file
+    named ``*.UNVERIFIED.waypoints`` unless ``out`` is given, since its format has no place for a note).
+    """
+    from .io import read_text
+    from .limits import one_line
+
     if fmt not in FORMATS:
         raise ScenarioError(f"unknown format {fmt!r}; use {', '.join(FORMATS)}", field="format")
     try:
-        data = json.loads(Path(result_json).read_text())
-    except FileNotFoundError:
-        raise ScenarioError("file not found", source=str(result_json)) from None
+        data = json.loads(read_text(result_json, what="plan or trajectory JSON"))
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}", source=str(result_json)) from None
+    except RecursionError:
+        raise ScenarioError("JSON document is nested too deeply", source=str(result_json)) from None
     if not isinstance(data, dict) or "waypoints" not in data:
         raise ScenarioError("not a skyroute plan or trajectory (no 'waypoints')", source=str(result_json))
+    reason = unusable_reason(data)
+    if reason is not None and not force:
+        raise ScenarioError(one_line(f"{reason}; refusing to export an unverified path (--force exports it, marked unverified)", 260),
+                            source=str(result_json))
     if scenario is None and data.get("scenario_file"):
         from .io import load_scenario
 
@@ -296,20 +327,33 @@ def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, sc
         origin = Origin(scenario.origin.lat, scenario.origin.lon, scenario.origin.alt_amsl)
     if origin is None and fmt != "csv":
         raise ScenarioError("no geodetic origin: give --origin LAT,LON,ALT or add an [origin] table to the scenario", field="origin")
-    waypoints = np.asarray(data["waypoints"], float)
+    try:
+        waypoints = np.asarray(data["waypoints"], float)
+    except (TypeError, ValueError):
+        raise ScenarioError("must be a list of [x, y(, z)] numbers", field="waypoints", source=str(result_json)) from None
     path = out or Path(result_json).with_suffix(FORMATS[fmt])
+    mark = {"skyrouteUnverified": reason} if reason is not None else {}
     mission = {"altitude_m": altitude_m, "end": end, "tolerance_m": tolerance_m, "max_spacing_m": max_spacing_m}
     if fmt == "qgc":
         doc = to_qgc_plan(waypoints, origin, scenario=scenario, altitude_frame=altitude_frame,
                           fence_obstacles=fence_obstacles, **mission)
-        path.write_text(json.dumps(doc, indent=2))
+        text = json.dumps({**mark, **doc}, indent=2)
     elif fmt == "ardupilot":
-        path.write_text(to_waypoints(waypoints, origin, scenario=scenario, altitude_frame=altitude_frame, **mission))
+        # QGC WPL 110 readers stop at a line that is not a mission item, so the mark is the file's name only.
+        text = to_waypoints(waypoints, origin, scenario=scenario, altitude_frame=altitude_frame, **mission)
     elif fmt == "csv":
-        path.write_text(to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m))
+        text = (f"# UNVERIFIED: {reason}\n" if reason else "") + to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m)
     elif fmt == "geojson":
         doc = to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles)
-        path.write_text(json.dumps(doc, indent=2))
+        text = json.dumps({**mark, **doc}, indent=2)
     else:
-        path.write_text(to_kml(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles))
+        text = to_kml(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles)
+        if reason is not None:
+            text = f"<!-- UNVERIFIED: {reason.replace('--', '- -')} -->\n" + text
+    if reason is not None and fmt == "ardupilot" and out is None:
+        path = path.with_name(path.stem + ".UNVERIFIED" + path.suffix)
+    try:
+        Path(path).write_text(text)
+    except OSError as exc:
+        raise ScenarioError(f"cannot write {path}: {exc.strerror or exc}", field="out") from None
     return path
