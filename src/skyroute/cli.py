@@ -19,7 +19,31 @@ from rich.table import Table
 
 from .errors import SkyrouteError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="UAV path planning that plans, then refines.")
+
+def _flags_as_flags(params) -> None:
+    # typer 0.2x shows "<bool>" after on/off flags; a flag takes no value, so it gets no type column.
+    for p in params:
+        if getattr(p, "is_flag", False) and p.metavar is None:
+            p.metavar = ""
+
+
+class _Group(typer.core.TyperGroup):
+    """The command group; its commands' help shows flags without a value type."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        _flags_as_flags(params)
+        return params
+
+    def get_command(self, ctx, name):
+        cmd = super().get_command(ctx, name)
+        if cmd is not None:
+            _flags_as_flags(cmd.get_params(ctx))
+        return cmd
+
+
+app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True,
+                  help="UAV path planning that plans, then refines.")
 out_console = Console()
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
@@ -49,9 +73,22 @@ def _json_default(x):
 def _weights_from(path: Path | None):
     if path is None:
         return None
+    from .errors import InconsistentJudgmentsError
     from .weights.judgments import weights_from_file
 
-    return weights_from_file(path).as_weights()
+    try:
+        return weights_from_file(path).as_weights()
+    except InconsistentJudgmentsError as exc:
+        _fail(_cli_advice(str(exc), path))
+
+
+def _cli_advice(message: str, path: Path) -> str:
+    """An inconsistency message whose advice is a command, not a Python call."""
+    step = f"see the suggested repair with `skyroute weights {path}` and apply it with `skyroute weights {path} --repair`"
+    for python_call in ("or call suggest_repair()", "call suggest_repair()"):
+        if python_call in message:
+            return message.replace(python_call, f"or {step}" if python_call.startswith("or") else step)
+    return f"{message}; {step}"
 
 
 @app.command()
@@ -97,17 +134,26 @@ def plan(
     if not (math.isfinite(time_limit) and time_limit > 0):
         _fail(f"--time-limit: must be a number of seconds > 0, got {time_limit!r}")
     from .core.api import plan as make_plan
-    from .core.plan import Termination
-    from .core.planners import REGISTRY
+    from .core.planners import REGISTRY, make_planner
     from .io import load_scenario
 
     if planner not in REGISTRY:
         _fail(f"--planner: unknown planner {planner!r}; choose one of {', '.join(sorted(REGISTRY))}")
+    from .cli_tools import DelayedStatus, ReportingTermination
+    from .core.problem import Problem
+
     scenario = load_scenario(file)
     w = _weights_from(weights)
-    term = Termination(max_iterations=iterations) if iterations is not None else None
-    with err_console.status(f"planning {scenario.name} with {planner}..."):
-        result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
+    with DelayedStatus(err_console, f"building the lattice of {scenario.name}..."):
+        problem = Problem.build(scenario, resolution=resolution, weights=w)
+    with DelayedStatus(err_console, f"planning with {planner}...") as status:
+        def report(it, limit):
+            status.update(f"{planner}: iteration {it}" + (f" of {limit}" if limit else ""))
+
+        # The planner's own budget unless --iterations: a colony given no limit at all would drop the reporter.
+        budget = iterations if iterations is not None else getattr(make_planner(planner), "max_iterations", None)
+        term = ReportingTermination(max_iterations=budget, report=report)
+        result = make_plan(scenario, planner, seed=seed, termination=term, problem=problem)
     data = result.to_dict()
     data["scenario_file"] = str(Path(file).resolve())
     _write_json(out / "plan.json", data)
@@ -116,12 +162,14 @@ def plan(
         from .viz.plan import plot_plan
 
         plot_plan(result, out / "plan.png")
+        if scenario.dim == 3 and len(result.waypoints):
+            _views_3d(scenario, out, plan=result.waypoints)
     if not result:
         raise typer.Exit(EXIT_NO_PATH)
     if refine:
         from .refine import refine as do_refine
 
-        with err_console.status("refining...") as status:
+        with DelayedStatus(err_console, "refining...") as status:
             traj = do_refine(result, time_limit=time_limit,
                              progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
         tdata = traj.to_dict()
@@ -133,8 +181,20 @@ def plan(
             from .viz.refine import plot_trajectory
 
             plot_trajectory(traj, result, out / "trajectory.png")
+            if scenario.dim == 3:
+                _views_3d(scenario, out, plan=result.waypoints, trajectory=traj.waypoints)
         if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
             raise typer.Exit(EXIT_NO_PATH)
+
+
+def _views_3d(scenario, out: Path, *, plan, trajectory=None) -> None:
+    """The 3D result's side view (side.png) and interactive view (view3d.html)."""
+    from .viz.side import plot_side
+    from .viz.view3d import write_view
+
+    route = trajectory if trajectory is not None else plan
+    plot_side(scenario, route, out / "side.png")
+    write_view(scenario, out / "view3d.html", plan=plan, trajectory=trajectory)
 
 
 def _print_plan(result, path: Path) -> None:
@@ -160,15 +220,49 @@ def weights_cmd(
     file: Path = typer.Argument(..., help="judgments file (TOML)"),
     method: str = typer.Option("eigenvector", help="eigenvector | geometric_mean"),
     as_json: bool = typer.Option(False, "--json", help="print JSON for machines"),
+    accept_inconsistent: bool = typer.Option(False, "--accept-inconsistent",
+                                             help="print the weights of inconsistent judgments (CR >= 0.1) instead of stopping"),
+    repair: bool = typer.Option(False, "--repair", help="write the suggested repair to NAME.repaired.toml and use it"),
+    out: Path | None = typer.Option(None, help="with --repair: where to write the repaired judgments"),
 ) -> None:
-    """AHP weights from expert judgments: weights, lambda_max, CI, CR and repair advice."""
+    """AHP weights from expert judgments: weights, lambda_max, CI, CR; stops (exit 2) on inconsistent
+    judgments and shows the repair to paste, or applies it with --repair."""
+    from .cli_tools import repair_rows, repair_snippet, write_repaired
     from .weights.judgments import weights_from_file
 
     report = weights_from_file(file, method=method, on_inconsistent="accept")
+    if repair and not report.consistent:
+        written = write_repaired(file, report, out)
+        err_console.print(f"wrote the repaired judgments to {written}", markup=False)
+        file, report = written, weights_from_file(written, method=method, on_inconsistent="accept")
     data = report.to_dict()
+    usable = report.consistent or accept_inconsistent
     if as_json:
         sys.stdout.write(json.dumps(data, indent=2, default=_json_default) + "\n")
+    elif usable:
+        _print_weights(data, method)
+    if usable:
         return
+    # Inconsistent and not accepted: no weights to use; the repair as a table and as lines to paste, the step.
+    err_console.print(f"error: {file}: judgments are inconsistent (lambda_max {report.lambda_max:.4f}, CI {report.ci:.4f}, "
+                      f"CR {report.cr:.3f} >= 0.1); no weights printed", markup=False)
+    if report.repair:
+        rows = repair_rows(report.repair)
+        group = any(r[0] for r in rows)
+        table = Table(title="suggested repair" + (f" (CR -> {report.repaired_cr:.3f})" if report.repaired_cr is not None else ""))
+        for col in ("expert", "judgment", "current", "suggested")[0 if group else 1:]:
+            table.add_column(col, justify="right" if col in ("current", "suggested") else "left")
+        for row in rows:
+            table.add_row(*(row if group else row[1:]))
+        err_console.print(table)
+        err_console.print("paste into the judgments file:", markup=False)
+        err_console.print(repair_snippet(report.repair), markup=False, highlight=False)
+    err_console.print(f"or apply it: skyroute weights {file} --repair   (or --accept-inconsistent to use the weights as they are)",
+                      markup=False)
+    raise typer.Exit(EXIT_BAD_INPUT)
+
+
+def _print_weights(data: dict, method: str) -> None:
     table = Table(title=f"AHP weights ({method})")
     table.add_column("criterion")
     table.add_column("weight", justify="right")
@@ -177,8 +271,6 @@ def weights_cmd(
     out_console.print(table)
     ok = "[green]consistent[/green]" if data["consistent"] else "[red]inconsistent[/red]"
     out_console.print(f"lambda_max {data['lambda_max']:.4f}, CI {data['ci']:.4f}, CR {data['cr']:.4f}: {ok}")
-    for change in data.get("repair") or []:
-        out_console.print(f"  suggest: {change}")
 
 
 @app.command()

@@ -11,12 +11,47 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from ..core.geometry import outline_xy
-from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save
+from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, TRACK, legend, series
+from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save, spread_labels
 
-_PIECE_COLOURS = ("tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
-_MARKERS = {"detection": ("o", "gold"), "replan_start": ("D", "tab:purple"), "rejoin": ("^", "tab:green"),
-            "fault_start": ("v", "tab:red"), "fault_end": ("^", "tab:red"), "collision": ("X", "red"),
-            "loiter": ("s", "red")}
+_PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))
+_MARKERS = {"detection": ("o", "#F0E442"), "replan_start": ("D", "#CC79A7"), "rejoin": ("^", "#009E73"),
+            "fault_start": ("v", "#D55E00"), "fault_end": ("^", "#D55E00"), "collision": ("X", "#c0392b"),
+            "loiter": ("s", "#c0392b")}
+
+
+def _centre(obj) -> np.ndarray | None:
+    for attr in ("position", "center", "base"):
+        c = getattr(obj, attr, None)
+        if c is not None:
+            return np.asarray(c, float)[:2]
+    return None
+
+
+def draw_tracks(ax, scenario, t_end: float, *, marks: int = 4, upto: float | None = None) -> list:
+    """Each moving event's track from t = 0 to ``t_end`` (s): a dotted line of its centre, ghost outlines
+    with time marks at ``marks`` evenly spaced times, and (with ``upto``) only the part flown by then."""
+    artists = []
+    stop = t_end if upto is None else min(upto, t_end)
+    for ev in scenario.events:
+        if ev.velocity is None:
+            continue
+        obj_at = ev.threat_at if ev.threat is not None else ev.shape_at
+        ts = np.linspace(0.0, stop, 32)
+        c = np.array([_centre(obj_at(float(t))) for t in ts])
+        artists += ax.plot(c[:, 0], c[:, 1], zorder=3, **TRACK)
+        for tm in np.linspace(0.0, t_end, marks + 1):
+            if tm > stop + 1e-9:
+                break
+            obj = obj_at(float(tm))
+            if ev.threat is None:
+                outline = outline_xy(obj)
+                artists.append(ax.add_patch(PolygonPatch(outline, closed=True, fill=False, ec=TRACK["color"],
+                                                         ls=":", lw=0.8, alpha=0.8, zorder=3)))
+            p = _centre(obj)
+            artists.append(ax.annotate(f"t={tm:.0f}s", p, xytext=(0, -9), textcoords="offset points", ha="center",
+                                       fontsize=6, color=TRACK["color"], zorder=6))
+    return artists
 
 
 def draw_events(ax, scenario, t: float, *, known: set[int] | None = None) -> list:
@@ -43,33 +78,47 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
     """The world, the events at the end of the flight, the global trajectory (dashed), the flown path,
     every accepted piece in its own colour, and the flight's event markers (top view, m)."""
     s = flight.scenario
-    draw_world(ax, s)
+    texts = draw_world(ax, s)
     if events:
         draw_events(ax, s, flight.flight_time_s)
+        draw_tracks(ax, s, flight.flight_time_s)
     g = flight.global_path
     if len(g):
-        ax.plot(g[:, 0], g[:, 1], "--", color="0.35", lw=1.2, label=f"global ({flight.global_length:.1f} m)")
+        ax.plot(g[:, 0], g[:, 1], label=f"global ({flight.global_length:.1f} m)", zorder=4, **GLOBAL)
     for k, r in enumerate(flight.pieces):
         w = r.waypoints
-        ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=2.4, alpha=0.8,
+        ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=2.4, alpha=0.8, zorder=4,
                 label=f"piece #{r.number} ({r.trigger}, {r.wall_time_s:.2f} s)")
-    p = flight.path
+    p = _flown(flight)
     if len(p):
-        ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.3, label=f"flown ({flight.length:.1f} m)")
+        ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **FLOWN)
     for e in flight.events:
         if e.kind.value in _MARKERS:
             m, c = _MARKERS[e.kind.value]
-            ax.plot(e.position[0], e.position[1], m, color=c, ms=7, mec="k", mew=0.6)
+            ax.plot(e.position[0], e.position[1], m, color=c, ms=7, mec="k", mew=0.6, zorder=5)
+    return texts
+
+
+def _flown(flight) -> np.ndarray:
+    p = getattr(flight, "waypoints", None)
+    return np.asarray(flight.path if p is None else p, float)
 
 
 def plot_flight(flight, path) -> None:
     """Write ``path`` (PNG): the global plan, the flown path and each replanned piece over the world."""
-    fig, axes = new_figure(1, width=7.0, height=5.6)
+    s = flight.scenario
+    span = s.bounds.hi[:2] - s.bounds.lo[:2]
+    fig, axes = new_figure(1, width=7.0, height=max(2.6, 7.0 * float(span[1] / span[0]) + 0.9))
     ax = axes[0][0]
-    draw_flight(ax, flight)
+    texts = draw_flight(ax, flight)
     ax.set_title(f"{flight.scenario_name}: {flight.strategy} — {flight.status.value}, flown {flight.length:.1f} m, "
-                 f"min clearance {flight.min_clearance:.2f} m", fontsize=9)
-    ax.legend(loc="best", fontsize=7)
+                 f"min clearance {flight.min_clearance:.2f} m", fontsize=FONT_TITLE)
+    # The world is often wide and low: the legend goes below it instead of over the route.
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=3,
+                  framealpha=0.9)
+    spread_labels(ax, texts)
     save(fig, path)
 
 
@@ -79,20 +128,28 @@ def plot_pieces(flight, path) -> None:
     pieces = flight.pieces
     if not pieces:
         return
-    fig, axes = new_figure(len(pieces), width=4.6, height=4.2)
-    for ax, r in zip(axes[0], pieces, strict=True):
+    ncols = min(3, len(pieces))
+    nrows = -(-len(pieces) // ncols)
+    fig, axes = new_figure(ncols, width=4.2, height=4.0, nrows=nrows)
+    flat = [a for row in axes for a in row]
+    for k, (ax, r) in enumerate(zip(flat, pieces, strict=False)):
         draw_world(ax, flight.scenario, labels=False)
         draw_events(ax, flight.scenario, r.time_s)
-        g, p, w = flight.global_path, flight.path, r.waypoints
-        ax.plot(g[:, 0], g[:, 1], "--", color="0.35", lw=1.0)
-        ax.plot(p[:, 0], p[:, 1], "-", color="tab:blue", lw=1.0)
-        ax.plot(w[:, 0], w[:, 1], ".-", color="tab:orange", lw=1.6, ms=3)
+        draw_tracks(ax, flight.scenario, flight.flight_time_s, upto=r.time_s)
+        g, p, w = flight.global_path, _flown(flight), r.waypoints
+        ax.plot(g[:, 0], g[:, 1], **{**GLOBAL, "lw": 1.0})
+        ax.plot(p[:, 0], p[:, 1], **{**FLOWN, "lw": 1.0})
+        ax.plot(w[:, 0], w[:, 1], ".-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=1.6, ms=3)
+        # Zoom on the piece with the same margin both ways, keeping the world's aspect (no crop of the piece).
         lo, hi = w.min(axis=0)[:2], w.max(axis=0)[:2]
-        pad = 0.25 * float(np.max(hi - lo)) + 1.0
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_title(f"piece #{r.number} at t = {r.time_s:.2f} s ({r.trigger}), {r.wall_time_s:.2f} s to plan",
+        half = 0.5 * float(np.max(hi - lo)) * 1.35 + 1.0
+        mid = 0.5 * (lo + hi)
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+        ax.set_title(f"piece #{r.number} at t = {r.time_s:.2f} s ({r.trigger})\n{r.wall_time_s:.2f} s to plan",
                      fontsize=8)
+    for ax in flat[len(pieces):]:
+        ax.set_visible(False)
     save(fig, path)
 
 
@@ -101,18 +158,21 @@ def plot_clearance(flight, path) -> None:
     fig, axes = new_figure(1, width=7.0, height=3.6)
     ax = axes[0][0]
     c = np.where(np.isfinite(flight.clearance), flight.clearance, np.nan)
-    ax.plot(flight.times, c, color="tab:blue", lw=1.3, label=f"clearance (min {flight.min_clearance:.3f} m)")
-    ax.axhline(0.0, color="red", lw=1.0)
+    ax.plot(flight.times, c, color=FLOWN["color"], lw=1.3, label=f"clearance (min {flight.min_clearance:.3f} m)")
+    ax.axhline(0.0, color="#c0392b", lw=1.0, label="contact")
     ax.axhline(flight.margin_m, color="0.4", ls=":", lw=1.0, label=f"margin {flight.margin_m:.2f} m")
+    seen: set[str] = set()
     for e in flight.events:
         if e.kind.value == "detection":
-            ax.axvline(e.time_s, color="gold", lw=1.0)
+            ax.axvline(e.time_s, color="#E69F00", lw=1.0, label="detection" if "detection" not in seen else None)
+            seen.add("detection")
         elif e.kind.value == "replan_start":
-            ax.axvline(e.time_s, color="tab:purple", lw=1.0, ls="--")
+            ax.axvline(e.time_s, color="#CC79A7", lw=1.0, ls="--", label="replan" if "replan" not in seen else None)
+            seen.add("replan")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("true clearance (m)")
-    ax.set_title(f"{flight.scenario_name}: {flight.strategy} — {flight.status.value}", fontsize=9)
-    ax.legend(loc="best", fontsize=7)
+    ax.set_title(f"{flight.scenario_name}: {flight.strategy} — {flight.status.value}", fontsize=FONT_TITLE)
+    legend(ax)
     save(fig, path)
 
 
@@ -129,41 +189,44 @@ def write_figures(flight, out_dir) -> list[Path]:
     return written
 
 
-def animate(flight, path, *, fps: int = 10, max_frames: int = 120) -> int:
+def animate(flight, path, *, fps: int = 10, max_frames: int = 120, dpi: int = 120) -> int:
     """Write ``path`` (GIF): the vehicle flying, events appearing (faint until detected, moving ones where
     they are), pieces drawn once planned. At most ``max_frames`` frames, evenly spaced in flight time.
 
     Returns the number of frames written.
     """
-    if len(flight.path) == 0:
+    flown = _flown(flight)
+    if len(flown) == 0:
         raise ValueError("the flight has no flown path to animate (status NO_PLAN)")
     s = flight.scenario
     t_end = flight.flight_time_s
-    n = int(max(2, min(max_frames, len(flight.path))))
+    n = int(max(2, min(max_frames, len(flown))))
     frame_times = np.linspace(0.0, t_end, n)
     detected = {e.event: e.time_s for e in flight.events if e.kind.value == "detection" and e.event is not None}
-    fig, axes = new_figure(1, width=6.4, height=5.2)
+    span = s.bounds.hi[:2] - s.bounds.lo[:2]
+    fig, axes = new_figure(1, width=7.2, height=max(3.0, 7.2 * float(span[1] / span[0]) + 0.6))
     ax = axes[0][0]
     draw_world(ax, s)
     g = flight.global_path
-    ax.plot(g[:, 0], g[:, 1], "--", color="0.35", lw=1.0)
-    trail, = ax.plot([], [], "-", color="tab:blue", lw=1.4)
-    dot, = ax.plot([], [], "o", color="tab:blue", ms=6)
-    title = ax.set_title("", fontsize=9)
+    ax.plot(g[:, 0], g[:, 1], **{**GLOBAL, "lw": 1.0})
+    trail, = ax.plot([], [], **FLOWN)
+    dot, = ax.plot([], [], "o", color=FLOWN["color"], ms=6, mec="k", mew=0.6, zorder=6)
+    title = ax.set_title("", fontsize=FONT_TITLE)
     dynamic: list = []
     writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi=80):
+    with writer.saving(fig, str(path), dpi=dpi):
         for t in frame_times:
             for a in dynamic:
                 a.remove()
             dynamic = draw_events(ax, s, float(t), known={i for i, td in detected.items() if td <= t})
+            dynamic += draw_tracks(ax, s, t_end, upto=float(t))
             for k, r in enumerate(flight.pieces):
                 if r.time_s <= t:
                     w = r.waypoints
                     dynamic += ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=2.0,
                                        alpha=0.7)
             upto = int(np.searchsorted(flight.times, t, side="right"))
-            p = flight.path[: max(upto, 1)]
+            p = flown[: max(upto, 1)]
             trail.set_data(p[:, 0], p[:, 1])
             dot.set_data([p[-1, 0]], [p[-1, 1]])
             title.set_text(f"{flight.scenario_name}: {flight.strategy}, t = {t:.1f} s")

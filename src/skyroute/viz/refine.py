@@ -6,7 +6,8 @@ import numpy as np
 
 from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
-from .world import draw_world, new_figure, save
+from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend
+from .world import draw_route, draw_world, new_figure, save, spread_labels
 
 
 def plot_trajectory(trajectory, plan=None, path=None):
@@ -21,21 +22,21 @@ def plot_trajectory(trajectory, plan=None, path=None):
     three_d = scenario.dim == 3
     fig, axes = new_figure(3 if three_d else 2, width=5.2, height=4.6)
     ax = axes[0][0]
-    draw_world(ax, scenario)
+    texts = draw_world(ax, scenario)
     if plan is not None and len(plan.waypoints):
-        w = plan.waypoints
-        ax.plot(w[:, 0], w[:, 1], "--", color="0.45", lw=1.2, label=f"{plan.planner} plan ({plan.length:.1f} m)")
+        draw_route(ax, plan.waypoints, PLAN, f"{plan.planner} plan ({plan.length:.1f} m)")
     w = trajectory.waypoints
-    ax.plot(w[:, 0], w[:, 1], "-", color="tab:blue", lw=2, label=f"refined ({trajectory.length:.1f} m)")
-    ax.plot(w[:, 0], w[:, 1], ".", color="tab:blue", ms=3)
-    ax.set_title(f"{scenario.name}: {trajectory.status.value}")
-    ax.legend(loc="best", fontsize=7)
+    texts += draw_route(ax, w, TRAJECTORY, f"refined ({trajectory.length:.1f} m)", markers=True,
+                        altitude_tags=5 if three_d else 0)
+    ax.set_title(f"{scenario.name}: {trajectory.status.value}", fontsize=FONT_TITLE)
+    legend(ax)
+    spread_labels(ax, texts)
 
     veh = scenario.vehicle
     ax = axes[0][1]
     turns = turn_angles_deg(w)
-    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color="tab:blue", label="heading change")
-    ax.axhline(veh.max_turn_deg, color="tab:red", ls="--", label=f"max_turn_deg {veh.max_turn_deg:g}")
+    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color=TRAJECTORY["color"], label="heading change")
+    ax.axhline(veh.max_turn_deg, label=f"max_turn_deg {veh.max_turn_deg:g}", **LIMIT)
     if three_d:
         climb = climb_angles_deg(w)
         ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..core.terms import TERMS
 from ..weights.sensitivity import SUCCESS, decode_path, tornado_data
-from .world import draw_world, new_figure, plt, save
+from .style import FONT_SMALL, FONT_TITLE, legend, series
+from .world import draw_world, new_figure, plt, save, spread_labels
 
 
 def plot_tornado(
@@ -38,15 +39,15 @@ def plot_tornado(
     base = 0.0 if abs(base) < 1e-12 else base  # a route's distance to itself prints as 1e-15
     y = np.arange(len(data))[::-1]
     for yi, e in zip(y, data, strict=True):
-        for key, color in (("low", "tab:blue"), ("high", "tab:red")):
+        for key, color in (("low", series(0)), ("high", series(5))):
             if e[key] is not None:
                 ax.barh(yi, e[key] - base, left=base, color=color, alpha=0.75, height=0.6,
                         label={"low": "lowest factor", "high": "highest factor"}[key] if yi == y[0] else None)
     ax.axvline(base, color="k", lw=0.8)
     ax.set_yticks(y, [f"{e['term']} (x{e['factor_low']:g} / x{e['factor_high']:g})" for e in data])
     ax.set_xlabel(f"{metric} (base {base:.4g})")
-    ax.set_title(f"one weight at a time (renormalised): {metric}")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"one weight at a time (renormalised): {metric}", fontsize=FONT_TITLE)
+    legend(ax, loc="lower right")
     save(fig, path)
     return data
 
@@ -70,21 +71,21 @@ def plot_scatter(
            and (kinds is None or r["variant_kind"] in kinds)]
     ncols = min(4, len(xs))
     nrows = -(-len(xs) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.2 * ncols, 2.8 * nrows), squeeze=False)
+    fig, axes = new_figure(ncols, width=3.2, height=2.8, nrows=nrows)
     groups = sorted({str(r[hue]) for r in sel})
     for k, col in enumerate(xs):
         ax = axes[k // ncols][k % ncols]
-        for g in groups:
+        for gi, g in enumerate(groups):
             pts = [(r[col], r[y]) for r in sel if str(r[hue]) == g and r.get(col) is not None]
             if pts:
                 a = np.asarray(pts, float)
-                ax.scatter(a[:, 0], a[:, 1], s=10, alpha=0.7, label=g)
+                ax.scatter(a[:, 0], a[:, 1], s=10, alpha=0.7, label=g, color=series(gi))
         ax.set_xlabel(col)
         ax.set_ylabel(y)
     for k in range(len(xs), nrows * ncols):
         axes[k // ncols][k % ncols].set_visible(False)
     if groups:
-        axes[0][0].legend(fontsize=7, title=hue, title_fontsize=7)
+        axes[0][0].legend(fontsize=FONT_SMALL, title=hue, title_fontsize=FONT_SMALL)
     save(fig, path)
 
 
@@ -96,7 +97,7 @@ def plot_routes(rows: Sequence[Mapping[str, Any]], scenario, path, *, column: st
     """
     fig, axes = new_figure(1)
     ax = axes[0][0]
-    draw_world(ax, scenario)
+    texts = draw_world(ax, scenario)
     counts: dict[str, int] = {}
     base_paths = set()
     for r in rows:
@@ -106,11 +107,12 @@ def plot_routes(rows: Sequence[Mapping[str, Any]], scenario, path, *, column: st
             if r["variant_kind"] == "base":
                 base_paths.add(p)
     ranked = sorted(counts, key=lambda p: (p not in base_paths, -counts[p]))[:max_routes]
-    for p in ranked:
+    for k, p in enumerate(ranked):
         w = decode_path(p)
         bold = p in base_paths
-        ax.plot(w[:, 0], w[:, 1], lw=2.4 if bold else 1.2, alpha=1.0 if bold else 0.7,
+        ax.plot(w[:, 0], w[:, 1], lw=2.4 if bold else 1.2, alpha=1.0 if bold else 0.7, color=series(k), zorder=4,
                 label=f"{'base, ' if bold else ''}{counts[p]} run{'s' if counts[p] > 1 else ''}")
-    ax.legend(fontsize=7, loc="best")
-    ax.set_title(f"{scenario.name}: {len(counts)} distinct route{'s' if len(counts) != 1 else ''}")
+    legend(ax)
+    ax.set_title(f"{scenario.name}: {len(counts)} distinct route{'s' if len(counts) != 1 else ''}", fontsize=FONT_TITLE)
+    spread_labels(ax, texts)
     save(fig, path)
