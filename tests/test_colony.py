@@ -185,7 +185,7 @@ def test_tabulated_and_per_step_walks_agree(paper_2d, optimum, bound):
     planner = AntColonyPotentialField(turn_gain=0.5)  # a partial cost-to-go: walks spread out
     graph = ColonyGraph.of(paper_2d)
     model = step_model(paper_2d, planner.distance, planner.turn_gain)
-    inv = inverse_eta(graph, planner.heuristic(paper_2d, 0, 50))
+    inv = inverse_eta(graph, planner.eta_factor(paper_2d, 0, 50))
     steps = int(4 * graph.hops[paper_2d.lattice.start])
     runs = []
     for weights in (step_weights(graph, model, planner.beta), None):
@@ -295,22 +295,22 @@ def test_geodesic_step_is_a_non_negative_reduced_cost(paper_2d, turn_gain):
 
 def test_aca_heuristic_adds_a_non_negative_field_term_that_fades(paper_2d):
     aca = AntColonyPotentialField()
-    early, late = aca.heuristic(paper_2d, 0, 50), aca.heuristic(paper_2d, 49, 50)
+    early, late = aca.eta_factor(paper_2d, 0, 50), aca.eta_factor(paper_2d, 49, 50)
     assert early.shape == late.shape == paper_2d.lattice.mask.shape
     assert np.all(early >= 1.0) and np.all(late >= 1.0)  # a factor on the engine's eta
     assert np.all(early >= late - 1e-15) and np.any(early > late)
     # a_eff never drops below 0.2: the field still acts in the last iteration.
     assert np.any(late > 1.0)
-    np.testing.assert_array_equal(AntColonyPotentialField(lam=0.0).heuristic(paper_2d, 0, 50), 1.0)
-    assert AntColony().heuristic(paper_2d, 0, 50) is None  # ACO: the engine's eta as it is
+    np.testing.assert_array_equal(AntColonyPotentialField(lam=0.0).eta_factor(paper_2d, 0, 50), 1.0)
+    assert AntColony().eta_factor(paper_2d, 0, 50) is None  # ACO: the engine's eta as it is
 
 
 def test_aca_field_is_cached_on_the_problem(paper_2d):
     aca = AntColonyPotentialField()
-    aca.heuristic(paper_2d, 0, 50)
+    aca.eta_factor(paper_2d, 0, 50)
     key = ("aca_field", aca.k_a, aca.k_r, aca.d0, aca.d_th, aca.D_factor)
-    assert key in paper_2d._memo
-    along, a = paper_2d._memo[key]
+    assert paper_2d.cached(key) is not None
+    along, a = paper_2d.cached(key)
     assert along.shape == paper_2d.lattice.mask.shape and np.all(along >= 0) and np.all((a >= 0) & (a <= 1))
 
 

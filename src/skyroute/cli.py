@@ -87,6 +87,8 @@ def plan(
     resolution: float | None = typer.Option(None, help="lattice spacing (m); default from the world"),
     seed: int | None = typer.Option(0, help="seed of stochastic planners"),
     iterations: int | None = typer.Option(None, help="iteration budget of the colonies"),
+    heuristic: str | None = typer.Option(None, help="colonies: cost-to-go (default) | paper (Paper A as written)"),
+    param: list[str] = typer.Option([], "--param", help="planner parameter NAME=VALUE (repeatable), e.g. --param beta=5"),
     weights: Path | None = typer.Option(None, help="AHP judgments file giving the seven weights"),
     refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
     time_limit: float = typer.Option(10.0, "--time-limit", help="wall-time budget of refinement (s), model build included"),
@@ -103,11 +105,12 @@ def plan(
 
     if planner not in REGISTRY:
         _fail(f"--planner: unknown planner {planner!r}; choose one of {', '.join(sorted(REGISTRY))}")
+    params = _planner_params(REGISTRY[planner], param, heuristic)
     scenario = load_scenario(file)
     w = _weights_from(weights)
     term = Termination(max_iterations=iterations) if iterations is not None else None
     with err_console.status(f"planning {scenario.name} with {planner}..."):
-        result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
+        result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term, **params)
     data = result.to_dict()
     data["scenario_file"] = str(Path(file).resolve())
     _write_json(out / "plan.json", data)
@@ -135,6 +138,40 @@ def plan(
             plot_trajectory(traj, result, out / "trajectory.png")
         if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
             raise typer.Exit(EXIT_NO_PATH)
+
+
+def _planner_params(cls, items: list[str], heuristic: str | None) -> dict:
+    """``--param NAME=VALUE`` and ``--heuristic`` as keyword arguments of planner ``cls``, checked by building it."""
+    specs = cls.PARAMS
+    params: dict = {}
+    if heuristic is not None:
+        if "heuristic" not in specs:
+            _fail(f"--heuristic: planner {cls.name!r} has no heuristic choice (the colonies aco and aca have)")
+        params["heuristic"] = heuristic
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in specs:
+            listed = ", ".join(f"{k} ({_param_range(v)})" for k, v in specs.items())
+            _fail(f"--param {item!r}: expected NAME=VALUE with NAME one of {listed or 'none'}")
+        kind = specs[name].kind
+        try:
+            params[name] = kind(text) if kind in (int, float, str) else text
+        except ValueError:
+            _fail(f"--param {name}: {text!r} is not a{'n' if kind is int else ''} {kind.__name__} ({_param_range(specs[name])})")
+    try:
+        cls(**params)
+    except (ValueError, TypeError) as exc:
+        _fail(f"--param/--heuristic: {exc}")
+    return params
+
+
+def _param_range(spec) -> str:
+    if spec.kind is str:
+        return f"text, default {spec.default}"
+    lo = "-inf" if spec.low is None else f"{spec.low:g}"
+    hi = "inf" if spec.high is None else f"{spec.high:g}"
+    return f"{spec.kind.__name__} {lo}..{hi}"
 
 
 def _print_plan(result, path: Path) -> None:

@@ -91,6 +91,9 @@ class Plan:
     wall_time_s : planning time (s), lattice construction excluded
     message : human-readable detail of the status
     extra : planner-specific statistics (no stability guaranteed)
+    alternatives : other distinct routes the planner found, (m, dim) waypoint arrays, cheapest first
+        (the colonies' best few walks that differ from the plan and from each other; empty for
+        ``LatticeSearch``). ``skyroute.refine.multi.refine_best`` refines them beside the plan.
     """
 
     status: Status
@@ -106,6 +109,7 @@ class Plan:
     wall_time_s: float = 0.0
     message: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    alternatives: tuple = ()
     problem: Any = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
@@ -145,6 +149,7 @@ class Plan:
             "iterations_to_converge": self.iterations_to_converge,
             "wall_time_s": self.wall_time_s,
             "extra": self.extra,
+            "alternatives": [np.asarray(a).tolist() for a in self.alternatives],
         })
 
 

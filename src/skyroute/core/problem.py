@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -13,6 +15,8 @@ from .cost import CostModel
 from .lattice import Lattice
 from .scenario import Scenario
 from .terms import Weights
+
+T = TypeVar("T")
 
 LATTICE_HEADING_STEP_DEG = 45.0  # smallest non-zero heading change between lattice edges (8/26-connected)
 
@@ -47,6 +51,23 @@ class Problem:
         if cost is None:
             cost = CostModel(scenario, weights=weights, turn_limit_deg=max(scenario.vehicle.max_turn_deg, LATTICE_HEADING_STEP_DEG))
         return cls(scenario, lattice, world, cost)
+
+    def cache(self, key: Hashable, build: Callable[[], T]) -> T:
+        """The value kept under ``key`` on this problem, made by ``build()`` on first use.
+
+        For data derived from the problem alone (a planner's graph, a field, a heuristic table) that
+        several plans on the same problem reuse. Keys are the caller's: include every parameter the
+        value depends on. Values are shared, so builders should return read-only arrays.
+        """
+        try:
+            return self._memo[key]
+        except KeyError:
+            value = self._memo[key] = build()
+            return value
+
+    def cached(self, key: Hashable) -> Any | None:
+        """The value kept under ``key`` by :meth:`cache`, or None when none was built yet."""
+        return self._memo.get(key)
 
     def with_weights(self, weights: Weights) -> Problem:
         """Same lattice and geometry under other weights (edge raw values are reused)."""

@@ -48,8 +48,6 @@ from ..refine.verify import Verification, verify
 from .follow import Polyline, course_of, pursue
 from .knowledge import HazardChecker, Knowledge, derive, segments_clear
 
-WARM_KEY = "online_warm_bias"
-"""``Problem._memo`` key of the per-node warm-start bias read by the window planner's heuristic."""
 
 WINDOW_REFINE = {"n_waypoints": 24, "ipopt_options": {"max_iter": 100}, "time_limit": 2.0}
 """``refine`` options of window pieces unless ``fly(refine_options=...)`` overrides them: a piece is a
@@ -330,41 +328,8 @@ def resolve_planner(name: str) -> str:
 
 
 def _window_planner(name: str):
-    """The window's planner: ACA with a warm-started heuristic, else the registered planner as it is."""
-    if name != "aca":
-        return make_planner(name)
-    from ..core.planners._colony import ColonyGraph
-    from ..core.planners.aca import AntColonyPotentialField
-
-    class WarmStartACA(AntColonyPotentialField):
-        """ACA whose heuristic, fading over the iterations, favours moves onto nodes near the remaining route.
-
-        The colony has no pheromone warm-start hook; biasing ``eta`` is the strategy hook it offers, and the
-        fade leaves the last iterations to Paper A's own heuristic.
-        """
-
-        def heuristic(self, problem, iteration, K):
-            eta = super().heuristic(problem, iteration, K)
-            bias = problem._memo.get(WARM_KEY)
-            if bias is None:
-                return eta
-            n = problem.lattice.n_nodes
-            b = np.append(bias, 0.0)[ColonyGraph.of(problem).nbr[:n]]
-            return eta * (1.0 + (max(K - iteration, 0) / max(K, 1)) * b)
-
-    return WarmStartACA()
-
-
-def _warm_bias(points: np.ndarray, route: np.ndarray, width: float) -> np.ndarray:
-    """exp(-(d / width)^2) of each lattice point's distance ``d`` (m) to the polyline ``route``."""
-    a, b = route[:-1], route[1:]
-    d = b - a
-    L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    best = np.full(len(points), np.inf)
-    for k in range(len(a)):  # a few dozen segments: a loop over them keeps memory at O(n)
-        f = np.clip((points - a[k]) @ d[k] / L2[k], 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(points - (a[k] + f[:, None] * d[k]), axis=1))
-    return np.exp(-((best / width) ** 2))
+    """The window's planner: the registered planner (the colonies take the remaining route as ``warm_start``)."""
+    return make_planner(name)
 
 
 def window_resolution(sub: Scenario) -> float:
@@ -463,9 +428,10 @@ def _window_try(ms: Mission, q: np.ndarray, u: np.ndarray, t: float, s_c: float,
         problem = Problem.build(sub, resolution=res, cost=window_cost(ms, sub))
     except SkyrouteError as exc:
         return None, Outcome(None, None, 1, f"no lattice: {exc}")
-    problem._memo[WARM_KEY] = _warm_bias(problem.lattice.points, route, 2.0 * problem.lattice.resolution)
-    plan = _window_planner(ms.planner).plan(problem, termination=Termination(max_iterations=30, stall_iterations=10),
-                                            seed=seed_for(ms.seed, number, c))
+    planner = _window_planner(ms.planner)
+    warm = {"warm_start": route} if planner.stochastic else {}  # the colonies start from the remaining route
+    plan = planner.plan(problem, termination=Termination(max_iterations=30, stall_iterations=10),
+                        seed=seed_for(ms.seed, number, c), **warm)
     where = f"{plan.planner} ({plan.length:.1f} m) on {problem.lattice.n_nodes} nodes at {res:g} m"
     if not plan and ms.planner != "lattice":
         # The colony can miss a path the lattice has (its ants are dropped at dead ends); the exact

@@ -3,74 +3,27 @@
 One colony, two strategy hooks. Ants walk the lattice from start to goal choosing the next node with
 probability ``tau_j^alpha * eta_ij^beta`` over the unvisited, usable neighbours (Eq. 15); pheromone
 ``tau`` lives on nodes. The engine's ``eta`` (:func:`step_model`) knows distance or cost-to-go and the
-ant's heading; ``heuristic`` is the strategy's factor on it and is what ACO (none) and ACA (the potential
-field) differ by; ``update_pheromone`` is the global-update policy (ACS form on the iteration-best and
-global-best paths, Eq. 17).
+ant's heading; :meth:`ColonyPlanner.eta_factor` is the strategy's factor on it (ACO: none, ACA: the
+potential field); :meth:`ColonyPlanner.update_pheromone` is the global update (Eq. 17).
 
-Engineering choices (formulas.md §3 leaves them open; DESIGN.md "Global planners"):
+Two heuristics (the ``heuristic`` parameter):
 
-* All ants advance together: each step is a few dozen numpy operations on ``(n_ants, k)`` arrays, and
-  the next nodes of all ants are drawn at once by an exponential race (``argmin E / w`` with
-  ``E ~ Exp(1)``, which picks each slot with probability ``w / sum(w)``; drawn 16 steps at a time).
-  Ants that arrive or get stuck (no unvisited usable neighbour: dropped, never backtracked) keep
-  stepping with ``live = False``, which is cheaper than compacting arrays. On small lattices the step
-  model's ``(1/eta)^beta`` and the score increment are tabulated per (node, previous heading, slot) once
-  per problem; the strategy's factor and the pheromone, both per (node, slot), are applied to the table
-  by one broadcast product per iteration, so a step's desirability is one lookup.
-* Ants are scored while they walk, from ``Problem.edge_objective`` plus the exact turn objective of
-  every heading change and the terminal objective of the final course: the same number
-  ``CostModel.evaluate(path).objective`` gives, before the clipping of saturated terms (the quantity
-  ``LatticeSearch`` minimises too). The plan's cost is re-evaluated with ``CostModel.evaluate``.
-* ``distance="euclidean"`` is Paper A's ``eta_j = r / d(j, G)`` (Eq. 18, made dimensionless by the
-  lattice resolution ``r``), with the move's own turn objective added as ``turn_gain * t / (c r)``
-  (``c`` the world's objective per metre; 0 is Paper A's heading-blind rule). ``"geodesic"``
-  (default) measures a move by its reduced cost against a lattice cost-to-go: ``eta = r / (r + x)``,
-  ``x`` the metres of equivalent flight the move wastes over the cheapest continuation, where the
-  cost-to-go is over (node, heading) states and counts turns and the attack course at ``turn_gain``
-  (:meth:`ColonyGraph.state_togo`, one reverse Dijkstra per problem, 0.1-0.8 s on the default 3D
-  lattices). ``1/d`` barely separates neighbours far from the goal (their distances differ by one step
-  in thirty), which is the weakness Paper A's field term patches; the reduced cost separates them
-  everywhere and knows about walls, costly zones and turns.
-* ``turn_gain = 1`` (default) makes that cost-to-go the exact lattice optimum from every state, so
-  ``x = 0`` exactly on optimal continuations. Why the turns must be in the cost-to-go and not only in
-  the step: under ``Problem.build``'s lattice turn allowance (violations from 45 deg) a turn costs only
-  its turn term, yet that is a lot of flight: one 45 deg turn weighs ~5 m on paper_2d (5 steps of its
-  1 m lattice) and ~1.4 km on paper_3d (5.5 steps at 250 m, whose optimum is 27 steps long and 29%
-  turns). A heading-blind cost-to-go then points the ants at a different route (on paper_3d, round
-  the cones by an 8-turn zigzag instead of over them with 2),
-  and no one-step turn charge undoes that: with the former rule (heading-blind cost-to-go plus
-  ``turn_gain * t`` in the step), turn_gain 0.15 / 0.3 / 0.6 gave random-3D medians of 1.16 / 1.36 /
-  2.0 x the optimum (paper_3d 1.42 / 1.22 / 1.64), and 1 or more left ants running straight into dead
-  ends (climb violations); beta 2 / 6 / 8 gave 3.0 / 1.14 / 1.14. Sweep of the (node, heading)
-  cost-to-go (30 ants x 50 iterations, 3 seeds; paper_2d + 20 random 2D worlds, paper_3d + 5 random
-  3D worlds): turn_gain 0.15 / 0.5 / 0.75 / 1 / 1.5 / 3 gave random-3D medians 1.136 / 1.083 / 1.000
-  / 1.000 / 1.000 / 1.000 (paper_3d 1.084 / 1.016 / 1.000 / 1.000 / 1.014 / 1.014) and random-2D
-  worst worlds 2.25 / 1.00 / 1.00 / 1.00 / 1.00 / 1.07; only 1 is at the optimum everywhere (with 10
-  seeds: 93% of the 3D runs exactly optimal at beta 4, worst 1.006). What this means: with the
-  default heuristic the colony's first iteration usually already holds the lattice optimum (median
-  iterations to converge 1-3); pheromone, ``beta`` and ACA's field change little (ACA ``lam`` 0.25-2
-  and ``beta`` 4-8 all gave 1.000). The colony machinery does its work with ``turn_gain < 1`` or the
-  euclidean heuristic (the benchmark's Paper-A table). ``beta = 4`` is kept (Paper A's value).
-* Very fine lattices: when the (node, heading) graph would exceed ``_STATE_MAX`` transitions, the
-  geodesic heuristic falls back to the heading-blind cost-to-go with the former one-step turn charge
-  (``min(turn_gain, 0.15)``); ``plan.extra["guide"]`` says which was used.
-* Pheromone is dimensionless: a path of objective ``J`` deposits ``Q * J_ref / J`` (Paper A's ``Q/J``
-  with ``J`` relative to ``J_ref``, the best objective of the first iteration that reached the goal), so
-  ``rho``, ``Q``, ``tau0``, ``tau_min``, ``tau_max`` mean the same on a world whose objective is 0.09 and
-  on one whose turn penalties make it 400. ``tau`` starts at ``tau0`` and stays in ``[tau_min, tau_max]``
-  (MAX-MIN bounds, Stützle & Hoos 2000, against stagnation).
-* ACS local update (Eq. 16) once per ant and node it passed, after the iteration's walks (the ants
-  move simultaneously, so "as it passes" would only change which of them see it).
-* Branch and bound: once a best path exists, a walk whose objective so far plus the lower bound on the
-  rest from its (node, heading) state exceeds it is abandoned (checked every second step): it cannot
-  become the best path (at most a worse iteration-best). This keeps an iteration as long as its best
-  walk, not its worst; the history's mean is over the ants that arrived.
-* MAX-MIN trail reinitialisation: after ``restart_after`` iterations without improvement ``tau`` is
-  reset to ``tau0`` (the best path is kept), so a colony that has locked onto one route explores again.
-* Nodes from which the goal cannot be reached are never entered; a walk is capped at
-  ``max_steps_factor`` times the fewest lattice steps from start to goal. A goal the lattice does not
-  connect to the start returns NO_PATH at once; if no ant arrives within the budget, NO_PATH (or
-  TIMEOUT when the time limit ended the run).
+* ``"cost-to-go"`` (default): ``eta = r / (r + x)``, ``x`` the metres of equivalent flight a move
+  wastes against the exact lattice cost-to-go over (node, heading) states (``distance="geodesic"``,
+  ``turn_gain=1``), or Paper A's ``r / d`` with a one-step turn charge (``distance="euclidean"``).
+* ``"paper"``: Paper A as written: ``eta = r / d(j, G)`` (Eq. 18), heading-blind, on the 8/26-connected
+  lattice; the allowed set ``N_i`` of Eq. 15 leaves out moves that turn beyond the vehicle's lattice
+  turn allowance (Eq. 3's ``K_T`` penalty as a hard rule, formulas.md §3.3); pheromone update of
+  Eq. 17 on the iteration-best and global-best paths with the defaults in :data:`PAPER_DEFAULTS`.
+
+Implementation: all ants advance together (an exponential race draws every ant's next node at once);
+ants that arrive or get stuck keep stepping with ``live = False``; walks are scored exactly while they
+go (``Problem.edge_objective`` plus turn and terminal objectives, what ``CostModel.evaluate(path)``
+gives before clipping); deposits are ``Q * J_ref / J`` with ``J_ref`` the first iteration's best, so the
+pheromone parameters are dimensionless; ``tau`` stays in ``[tau_min, tau_max]`` (MAX-MIN bounds) and
+is reset to ``tau0`` after ``restart_after`` iterations without improvement; a walk that cannot beat the
+best so far (objective plus the lower bound on the rest) is abandoned. How the defaults were chosen is
+in ``benchmarks/README.md`` ("Colony tuning").
 """
 
 from __future__ import annotations
@@ -85,12 +38,14 @@ import numpy as np
 from ..plan import Plan, Status, Termination, iterations_to_converge
 from ..problem import Problem
 from .base import Param, Planner
+from .routes import distinct_routes
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost edges as edges
 _TABLE_MAX = 2_000_000  # largest (node, previous heading, slot) table the walk tabulates (entries)
 _RACE_CHUNK = 16  # steps of exponential draws made at once
 _STATE_MAX = 12_000_000  # largest (node, heading) transition graph the geodesic cost-to-go searches (~0.5 GB)
 _BLIND_TURN_GAIN = 0.15  # one-step turn charge when the cost-to-go is heading-blind (the former default)
+_POOL_MAX = 200  # cheapest distinct walks examined for alternatives
 _HEADING_DECIMALS = 9  # headings (rad) equal to this many decimals share one turn-table entry
 
 COLONY_PARAMS: dict[str, Param] = {
@@ -105,17 +60,27 @@ COLONY_PARAMS: dict[str, Param] = {
     "tau_max": Param(float, 0.0, None, 4.0, closed="neither", doc="upper pheromone bound"),
     "turn_gain": Param(float, 0.0, 100.0, 1.0, doc="weight of heading costs (turns, attack course) in eta (0: heading-blind; 1: exact)"),
     "distance": Param(str, default="geodesic", doc="distance in eta: euclidean (Paper A) or geodesic (lattice cost-to-go)"),
+    "heuristic": Param(str, default="cost-to-go", doc="cost-to-go (the engine's eta, by distance) or paper (Paper A as written)"),
+    "n_alternatives": Param(int, 0, 16, 4, doc="distinct routes kept in Plan.alternatives (0: none)"),
     "max_steps_factor": Param(float, 1.0, 1000.0, 4.0, doc="walk cap, times the fewest lattice steps start-goal"),
     "max_iterations": Param(int, 0, None, 50, doc="iterations when no Termination is given (K of ACA)"),
     "restart_after": Param(int, 0, None, 10, doc="iterations without improvement before tau is reset to tau0 (0: never)"),
 }
 
 DISTANCES = ("euclidean", "geodesic")
+HEURISTICS = ("cost-to-go", "paper")
+
+# ``heuristic="paper"``: Paper A's rule, and the values it states (the 0.2 floor of ACA's control factor)
+# or, where it states none, formulas.md's suggested ranges; parameters given explicitly win.
+PAPER_DEFAULTS: dict[str, object] = {
+    "distance": "euclidean", "turn_gain": 0.0, "alpha": 1.0, "beta": 5.0, "rho": 0.5, "xi": 0.1, "Q": 1.0,
+    "tau0": 1.0, "tau_min": 0.05, "tau_max": 4.0, "restart_after": 0, "max_iterations": 50,
+}
 
 
 @dataclass(frozen=True, eq=False)
 class ColonyGraph:
-    """Lattice arrays in the layout the walk needs, built once per problem (``problem._memo``).
+    """Lattice arrays in the layout the walk needs, built once per problem (:meth:`Problem.cache`).
 
     Row ``n`` is a sink: absent neighbours point to it, and its own slots are all absent.
 
@@ -125,6 +90,7 @@ class ColonyGraph:
     edge : (n+1, k) float, additive edge objective (0 where absent: those slots are never drawn).
     heading : (n+1, k) int, heading class of each edge (0: no horizontal extent or absent).
     turn : (h, h) float, turn objective between heading classes (row/column 0 are zeros).
+    turn_ok : (h, h) bool, the turn is within the cost model's turn limit (row/column 0: True).
     terminal : (h,) float, terminal objective of arriving with the last horizontal heading class.
     hops : (n,) float, fewest lattice steps to the goal (inf if unreachable).
     dist : (n,) float, straight-line distance to the goal (m).
@@ -137,6 +103,7 @@ class ColonyGraph:
     edge: np.ndarray
     heading: np.ndarray
     turn: np.ndarray
+    turn_ok: np.ndarray
     terminal: np.ndarray
     hops: np.ndarray
     dist: np.ndarray
@@ -148,10 +115,7 @@ class ColonyGraph:
     @classmethod
     def of(cls, problem: Problem) -> ColonyGraph:
         """The (cached) graph of ``problem``."""
-        graph = problem._memo.get("colony_graph")
-        if graph is None:
-            graph = problem._memo["colony_graph"] = cls._build(problem)
-        return graph
+        return problem.cache("colony_graph", lambda: cls._build(problem))
 
     def lookup(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Flat tables per (node, previous heading, slot) for the walk's fast path, built once.
@@ -245,6 +209,8 @@ class ColonyGraph:
         diff = np.abs((rep[:, None] - rep[None, :] + math.pi) % (2 * math.pi) - math.pi)
         turn = np.zeros((keys.size + 1, keys.size + 1))
         turn[1:, 1:] = problem.turn_objective(diff)
+        turn_ok = np.ones(turn.shape, bool)
+        turn_ok[1:, 1:] = problem.cost.turn_violation(diff) <= 1e-9
         terminal = np.zeros(keys.size + 1)
         terminal[0] = problem.terminal_objective(np.array([np.nan]))[0]
         terminal[1:] = problem.terminal_objective(np.degrees(rep) % 360.0)
@@ -260,7 +226,7 @@ class ColonyGraph:
         per_metre = float(np.median(e_obj[src, slot] / lat.edge_length[src, slot])) if src.size else 1.0
         if not (per_metre > 0 and math.isfinite(per_metre)):
             per_metre = 1.0  # all-zero weights: any positive exchange rate keeps the rule well defined
-        return cls(nbr, edge, heading, turn, terminal, hops, dist, togo, unit, per_metre)
+        return cls(nbr, edge, heading, turn, turn_ok, terminal, hops, dist, togo, unit, per_metre)
 
 
 @dataclass
@@ -289,11 +255,19 @@ class ColonyPlanner(Planner):
     """
 
     PARAMS: ClassVar[dict[str, Param]] = COLONY_PARAMS
+    PAPER: ClassVar[dict[str, object]] = PAPER_DEFAULTS
     stochastic = True
+
+    def __init__(self, **params):
+        if params.get("heuristic") == "paper":
+            params = {**self.PAPER, **params}
+        super().__init__(**params)
 
     def _validate_params(self) -> None:
         super()._validate_params()
         owner = type(self).__name__
+        if self.heuristic not in HEURISTICS:
+            raise ValueError(f"The 'heuristic' parameter of {owner} must be one of {list(HEURISTICS)}. Got {self.heuristic!r} instead.")
         if self.distance not in DISTANCES:
             raise ValueError(f"The 'distance' parameter of {owner} must be one of {list(DISTANCES)}. Got {self.distance!r} instead.")
         if not self.tau_min <= self.tau0 <= self.tau_max:
@@ -304,7 +278,7 @@ class ColonyPlanner(Planner):
 
     # ---- strategy hooks ---------------------------------------------------------------------
 
-    def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray | None:
+    def eta_factor(self, problem: Problem, iteration: int, K: int) -> np.ndarray | None:
         """The strategy's factor on the engine's ``eta``: (n,) per node entered, (n, k) per (node, slot), or None (1).
 
         The engine's ``eta`` (:func:`step_model`) already knows distance or cost-to-go and headings;
@@ -329,7 +303,14 @@ class ColonyPlanner(Planner):
 
     # ---- the search -------------------------------------------------------------------------
 
-    def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None) -> Plan:
+    def plan(self, problem: Problem, *, termination: Termination | None = None, seed: int | None = None,
+             warm_start: np.ndarray | None = None) -> Plan:
+        """Run the colony on ``problem``; see the class notes.
+
+        ``warm_start``: an earlier route ((m, dim) waypoints, m): moves onto lattice nodes near it get
+        ``eta`` times ``1 + f b``, ``b = exp(-(d / 2r)^2)`` of the node's distance ``d`` to the route and
+        ``f = (K - k) / K`` fading over the iterations, so the last iterations are the planner's own.
+        """
         t0 = time.perf_counter()
         term = termination if termination is not None else Termination(max_iterations=self.max_iterations)
         if term.max_iterations is None and term.stall_iterations is None and term.time_limit_s is None:
@@ -339,8 +320,7 @@ class ColonyPlanner(Planner):
             seed = int(np.random.SeedSequence().entropy)  # recorded, so the plan can be reproduced
         rng = np.random.default_rng(seed)
         lat = problem.lattice
-        dim = problem.scenario.dim
-        empty = np.zeros((0, dim))
+        empty = np.zeros((0, problem.scenario.dim))
         if term.done(0):
             return self._result(problem, Status.TIMEOUT, empty, t0, seed, message="zero budget")
         if lat.start == lat.goal:
@@ -350,59 +330,81 @@ class ColonyPlanner(Planner):
             return self._result(problem, Status.NO_PATH, empty, t0, seed,
                                 message="the goal is not connected to the start on the lattice "
                                         "(try a finer resolution or check the world)")
+        bias = None if warm_start is None else route_bias(graph, lat.points, np.asarray(warm_start, float),
+                                                          2.0 * lat.resolution)
+        run = self._search(problem, graph, term, rng, bias)
+        stats = {"arrivals_last": run.arrivals_last, "restarts": run.restarts, "max_steps": run.max_steps,
+                 "distance": self.distance, "heuristic": self.heuristic, "guide": run.guide}
+        if run.best_nodes is None:
+            status = Status.TIMEOUT if term.timed_out() else Status.NO_PATH
+            return self._result(problem, status, empty, t0, seed, run.hist_best, run.hist_mean, run.iterations,
+                                message=f"no ant reached the goal in {run.iterations} iteration(s)", extra=stats)
+        stats["search_objective"] = run.best_j
+        stats["nodes"] = run.best_nodes.tolist()
+        ranked = sorted(run.pool.items(), key=lambda kv: kv[1])[:_POOL_MAX]
+        candidates = [(j, lat.points[np.frombuffer(nodes, np.int64)]) for nodes, j in ranked]
+        alts = distinct_routes(candidates, self.n_alternatives + 1, lat.resolution)[1:]
+        stats["alternative_objectives"] = [j for j, _ in alts]
+        return self._result(problem, Status.SUCCESS, lat.points[run.best_nodes], t0, seed, run.hist_best,
+                            run.hist_mean, run.iterations, extra=stats, alternatives=tuple(p for _, p in alts))
+
+    def _search(self, problem: Problem, graph: ColonyGraph, term: Termination, rng: np.random.Generator,
+                bias: np.ndarray | None) -> _Run:
+        """The iterations: walks, the best paths, the pheromone updates and restarts."""
+        lat = problem.lattice
         K = term.max_iterations if term.max_iterations is not None else self.max_iterations
-        max_steps = int(min(lat.n_nodes, math.ceil(self.max_steps_factor * graph.hops[lat.start])))
+        run = _Run(max_steps=int(min(lat.n_nodes, math.ceil(self.max_steps_factor * graph.hops[lat.start]))))
         tau = np.full(lat.n_nodes + 1, float(self.tau0))  # the last entry is the sink's (never drawn)
-        hist_best: list[float] = []
-        hist_mean: list[float] = []
-        best_nodes, best_j, j_ref = None, math.inf, None
-        iteration = stall = 0
-        arrivals_last = since = restarts = 0
-        model = step_model(problem, self.distance, self.turn_gain)
+        j_ref = None
+        stall = since = 0
+        model = step_model(problem, self._kind(), self.turn_gain)
+        run.guide = model.guide
         weights = step_weights(graph, model, self.beta)  # None on large lattices: computed per step
         factor = inv_factor = None
         first = True
-        while not term.done(iteration, stall):
-            new_factor = self.heuristic(problem, iteration, K)
+        while not term.done(run.iterations, stall):
+            new_factor = self.eta_factor(problem, run.iterations, K)
+            if bias is not None:  # the warm start fades with the iterations: a new factor each time
+                fade = max(K - run.iterations, 0) / max(K, 1)
+                new_factor = (1.0 if new_factor is None else new_factor) * (1.0 + fade * bias)
             if first or new_factor is not factor:  # a static factor is inverted once
                 first = False
                 factor, inv_factor = new_factor, inverse_eta(graph, new_factor)
-            walks = walk(graph, problem, tau, model, inv_factor, self, rng, max_steps, best_j, weights)
-            iteration += 1
+            walks = walk(graph, problem, tau, model, inv_factor, self, rng, run.max_steps, run.best_j, weights)
+            run.iterations += 1
             arrived = np.flatnonzero(walks.arrived)
-            arrivals_last = int(arrived.size)
+            run.arrivals_last = int(arrived.size)
             if arrived.size:
-                ib = int(arrived[np.argmin(walks.score[arrived])])
+                order = arrived[np.argsort(walks.score[arrived], kind="stable")]
+                ib = int(order[0])
                 j_ib = float(walks.score[ib])
                 j_ref = j_ib if j_ref is None else j_ref
-                if best_nodes is None or j_ib < best_j - 1e-12 * max(1.0, abs(best_j)):
-                    best_nodes, best_j, stall = walks.nodes(ib).copy(), j_ib, 0
+                if run.best_nodes is None or j_ib < run.best_j - 1e-12 * max(1.0, abs(run.best_j)):
+                    run.best_nodes, run.best_j, stall = walks.nodes(ib).copy(), j_ib, 0
                 else:
                     stall += 1
-                self.update_pheromone(tau[:-1], walks.nodes(ib), j_ib, best_nodes, best_j, j_ref)
-                hist_mean.append(float(walks.score[arrived].mean()))
+                if self.n_alternatives:  # every distinct arrival is a candidate alternative route
+                    for ant in order:
+                        run.pool.setdefault(walks.nodes(int(ant)).tobytes(), float(walks.score[ant]))
+                self.update_pheromone(tau[:-1], walks.nodes(ib), j_ib, run.best_nodes, run.best_j, j_ref)
+                run.hist_mean.append(float(walks.score[arrived].mean()))
             else:
                 stall += 1
-                hist_mean.append(math.nan)
-            hist_best.append(best_j)
+                run.hist_mean.append(math.nan)
+            run.hist_best.append(run.best_j)
             since = 0 if stall == 0 else since + 1
             if self.restart_after and since >= self.restart_after:
                 tau[:] = self.tau0  # MMAS trail reinitialisation: the colony has stagnated; the best path is kept
                 since = 0
-                restarts += 1
-        stats = {"arrivals_last": arrivals_last, "restarts": restarts, "max_steps": max_steps, "distance": self.distance,
-                 "guide": model.guide}
-        if best_nodes is None:
-            status = Status.TIMEOUT if term.timed_out() else Status.NO_PATH
-            return self._result(problem, status, empty, t0, seed, hist_best, hist_mean, iteration,
-                                message=f"no ant reached the goal in {iteration} iteration(s)", extra=stats)
-        stats["search_objective"] = best_j
-        stats["nodes"] = best_nodes.tolist()
-        return self._result(problem, Status.SUCCESS, lat.points[best_nodes], t0, seed, hist_best, hist_mean,
-                            iteration, extra=stats)
+                run.restarts += 1
+        return run
+
+    def _kind(self) -> str:
+        """The step model's kind: ``paper``, or the ``distance`` of the cost-to-go heuristic."""
+        return "paper" if self.heuristic == "paper" else self.distance
 
     def _result(self, problem, status, path, t0, seed, hist_best=(), hist_mean=(), iterations=0,
-                message="", extra=None) -> Plan:
+                message="", extra=None, alternatives=()) -> Plan:
         cost = problem.cost.evaluate(path) if len(path) > 1 else None
         extra = dict(extra or {})
         if cost is not None:
@@ -411,7 +413,37 @@ class ColonyPlanner(Planner):
         return Plan(status=status, waypoints=path, cost=cost, planner=self.name, scenario_name=problem.scenario.name,
                     seed=seed, history_best=hb, history_mean=np.asarray(hist_mean, float), iterations=iterations,
                     iterations_to_converge=iterations_to_converge(hb) if hb.size else None,
-                    wall_time_s=time.perf_counter() - t0, message=message, extra=extra, problem=problem)
+                    wall_time_s=time.perf_counter() - t0, message=message, extra=extra, problem=problem,
+                    alternatives=alternatives)
+
+
+@dataclass
+class _Run:
+    """State of one colony run."""
+
+    max_steps: int
+    iterations: int = 0
+    best_nodes: np.ndarray | None = None
+    best_j: float = math.inf
+    hist_best: list = field(default_factory=list)
+    hist_mean: list = field(default_factory=list)
+    pool: dict = field(default_factory=dict)  # node indices (int64 bytes) -> objective of walks that arrived (alternatives)
+    arrivals_last: int = 0
+    restarts: int = 0
+    guide: str = ""
+
+
+def route_bias(graph: ColonyGraph, points: np.ndarray, route: np.ndarray, width: float) -> np.ndarray:
+    """Per (node, slot) ``exp(-(d / width)^2)``, (n, k): ``d`` (m) from the node a slot leads to to the polyline ``route``."""
+    a, b = route[:-1], route[1:]
+    d = b - a
+    L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    best = np.full(len(points), np.inf)
+    for k in range(len(a)):  # a few dozen segments: a loop over them keeps memory at O(n)
+        f = np.clip((points - a[k]) @ d[k] / L2[k], 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(points - (a[k] + f[:, None] * d[k]), axis=1))
+    per_node = np.append(np.exp(-((best / width) ** 2)), 0.0)
+    return per_node[graph.nbr[: len(points)]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -438,49 +470,54 @@ def step_model(problem: Problem, kind: str, turn_gain: float) -> StepModel:
     """The engine's desirability before the strategy's factor (cached on the problem); see the module notes.
 
     ``kind="euclidean"``: Paper A's Eq. 18, ``1/eta = d(j, G) / r`` (``d`` floored at ``r / 2``), plus
-    the move's own turn objective in lattice steps of flight, times ``turn_gain``. ``"geodesic"``:
+    the move's own turn objective in lattice steps of flight, times ``turn_gain``. ``"paper"``: the
+    same distance, heading-blind, with moves that turn beyond the cost model's turn limit left out of
+    the allowed set (``1/eta = inf``). ``"geodesic"``:
     ``eta = r / (r + x)`` with ``x = (e_ij + g t_ij + H_g(j, h_ij) - H_g(i, h)) / c`` the move's reduced
     cost in metres against the (node, heading) cost-to-go ``H_g`` with heading costs weighted by
     ``g = turn_gain`` (:meth:`ColonyGraph.state_togo`): ``e`` the edge objective, ``t`` the turn
     objective of the move, ``c`` the objective per metre. A move on a cheapest continuation has
     ``x = 0`` and ``eta = 1``; one that wastes a lattice step's worth of cost has ``eta = 1/2``.
     """
-    key = ("colony_step", kind, float(turn_gain))
-    model = problem._memo.get(key)
-    if model is None:
-        g = ColonyGraph.of(problem)
-        r = problem.lattice.resolution
-        n1, k = g.nbr.shape
-        n = n1 - 1
-        H = g.turn.shape[0]
-        scale = 1.0 / (g.per_metre * r)  # objective -> lattice steps of straight flight
-        turn = g.turn * (turn_gain * scale)
-        absent = g.nbr == n
-        with np.errstate(invalid="ignore"):
-            if kind == "euclidean":
-                dist = np.append(np.where(np.isfinite(g.hops), np.maximum(g.dist, 0.5 * r) / r, np.inf), np.inf)
-                move = dist[g.nbr]
-                offset = np.zeros((n1, H))
-                togo = np.repeat(np.append(g.togo, np.inf), H)
-                guide = "distance"
-            else:
-                sg = g.state_togo(problem, turn_gain)
-                guide = "state" if turn_gain > 0 else "node"
-                if sg is None:  # too fine a lattice for the state search: heading-blind cost-to-go
-                    guide = "node"
-                    sg = g.state_togo(problem, 0.0)
-                    turn = g.turn * (min(turn_gain, _BLIND_TURN_GAIN) * scale)
-                move = 1.0 + (g.edge + sg[g.nbr, g.heading]) * scale
-                offset = np.where(np.isfinite(sg), sg * scale, 0.0)
-                if turn_gain > 1.0:  # heading costs over-weighted: no longer a lower bound for pruning
-                    exact = g.state_togo(problem, 1.0)
-                    sg = exact if exact is not None else g.state_togo(problem, 0.0)
-                togo = sg.ravel()
-        move[absent | ~np.isfinite(move)] = np.inf
-        for a in (move, offset, turn, togo):
-            a.setflags(write=False)
-        model = problem._memo[key] = StepModel(move, offset, turn, togo, guide)
-    return model
+    gain = 0.0 if kind == "paper" else float(turn_gain)
+    return problem.cache(("colony_step", kind, gain), lambda: _build_step_model(problem, kind, gain))
+
+
+def _build_step_model(problem: Problem, kind: str, turn_gain: float) -> StepModel:
+    g = ColonyGraph.of(problem)
+    r = problem.lattice.resolution
+    n1, k = g.nbr.shape
+    n = n1 - 1
+    H = g.turn.shape[0]
+    scale = 1.0 / (g.per_metre * r)  # objective -> lattice steps of straight flight
+    turn = g.turn * (turn_gain * scale)
+    absent = g.nbr == n
+    with np.errstate(invalid="ignore"):
+        if kind in ("euclidean", "paper"):
+            dist = np.append(np.where(np.isfinite(g.hops), np.maximum(g.dist, 0.5 * r) / r, np.inf), np.inf)
+            move = dist[g.nbr]
+            offset = np.zeros((n1, H))
+            togo = np.repeat(np.append(g.togo, np.inf), H)
+            guide = "distance"
+            if kind == "paper":
+                turn = np.where(g.turn_ok, 0.0, np.inf)
+        else:
+            sg = g.state_togo(problem, turn_gain)
+            guide = "state" if turn_gain > 0 else "node"
+            if sg is None:  # too fine a lattice for the state search: heading-blind cost-to-go
+                guide = "node"
+                sg = g.state_togo(problem, 0.0)
+                turn = g.turn * (min(turn_gain, _BLIND_TURN_GAIN) * scale)
+            move = 1.0 + (g.edge + sg[g.nbr, g.heading]) * scale
+            offset = np.where(np.isfinite(sg), sg * scale, 0.0)
+            if turn_gain > 1.0:  # heading costs over-weighted: no longer a lower bound for pruning
+                exact = g.state_togo(problem, 1.0)
+                sg = exact if exact is not None else g.state_togo(problem, 0.0)
+            togo = sg.ravel()
+    move[absent | ~np.isfinite(move)] = np.inf
+    for x in (move, offset, turn, togo):
+        x.setflags(write=False)
+    return StepModel(move, offset, turn, togo, guide)
 
 
 def inverse_eta(graph: ColonyGraph, eta: np.ndarray | None) -> np.ndarray | None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..geometry import sdf_gradient
 from ..problem import Problem
-from ._colony import COLONY_PARAMS, ColonyGraph, ColonyPlanner
+from ._colony import COLONY_PARAMS, PAPER_DEFAULTS, ColonyGraph, ColonyPlanner, step_model
 from .base import Param, register
 
 _A_FLOOR = 0.2  # Paper A: the control factor never drops below 0.2, so the field stays active
@@ -44,6 +44,7 @@ class AntColonyPotentialField(ColonyPlanner):
     """
 
     name = "aca"
+    PAPER = {**PAPER_DEFAULTS, "lam": 1.0}
     PARAMS = {
         **COLONY_PARAMS,
         "lam": Param(float, 0.0, 100.0, 0.25, doc="lambda: weight of the potential-field term"),
@@ -54,18 +55,32 @@ class AntColonyPotentialField(ColonyPlanner):
         "d_th": Param(float, 0.0, None, 3.0, doc="escape threshold distance to the goal (lattice steps)"),
     }
 
-    def heuristic(self, problem: Problem, iteration: int, K: int) -> np.ndarray:
-        """Per-(node, slot) factor ``eta* / eta`` (n, k) for 0-based ``iteration`` of ``K`` (Eq. 24, scaled as above)."""
+    def eta_factor(self, problem: Problem, iteration: int, K: int) -> np.ndarray:
+        """Per-(node, slot) factor ``eta* / eta`` (n, k) for 0-based ``iteration`` of ``K`` (Eq. 24).
+
+        Default heuristic: ``1 + lam a_eff |F| cos+`` (the field in units of the move's own ``eta``).
+        ``heuristic="paper"``: Eq. 24 as written, ``eta* = eta + a_eff lam |F| cos+`` with ``eta = r/d``,
+        so the factor is ``1 + a_eff lam |F| cos+ d(j, G) / r``.
+        """
         along, a = self._field(problem)
         a_eff = np.maximum(_A_FLOOR, a * max(K - iteration, 0) / max(K, 1))
+        if self.heuristic == "paper":
+            return 1.0 + (self.lam * a_eff)[:, None] * along * self._dist_steps(problem)
         return 1.0 + (self.lam * a_eff)[:, None] * along
+
+    def _dist_steps(self, problem: Problem) -> np.ndarray:
+        """``1/eta = d(j, G) / r`` per (node, slot) of the paper step model (n, k), 0 where absent."""
+        def build():
+            move = step_model(problem, "paper", 0.0).move[: problem.lattice.n_nodes]
+            out = np.where(np.isfinite(move), move, 0.0)
+            out.setflags(write=False)
+            return out
+        return problem.cache("aca_paper_dist", build)
 
     def _field(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         """(``|F_i| max(cos theta_ij, 0)`` scaled, (n, k); ``min(1, d(i, G) / D)``, (n,)), cached."""
         key = ("aca_field", self.k_a, self.k_r, self.d0, self.d_th, self.D_factor)
-        if key not in problem._memo:
-            problem._memo[key] = _potential_field(problem, self.k_a, self.k_r, self.d0, self.d_th, self.D_factor)
-        return problem._memo[key]
+        return problem.cache(key, lambda: _potential_field(problem, self.k_a, self.k_r, self.d0, self.d_th, self.D_factor))
 
 
 def _potential_field(problem: Problem, k_a: float, k_r: float, d0: float, d_th: float, D_factor: float):
