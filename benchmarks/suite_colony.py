@@ -1,24 +1,19 @@
-"""Paper A's comparison (issue 4): ACO against ACA on one colony engine, measured against the exact optimum.
+"""Paper A's comparison (issues 4 and 16): ACO against ACA on one colony engine, measured against the exact optimum.
 
-Every world is planned by ``LatticeSearch`` (the exact optimum on the lattice, a true lower bound where
-its search is exact) and by ACO and ACA at the same budget (30 ants, 50 iterations) over ten seeds.
-Reported per world and planner: median/min/max/mean final objective (``CostModel.evaluate``), the ratio
-of the median to the optimum, iterations to converge, inflection points and wall time (median). This
-is the shape of Paper A's Figures 6 and 10-11 and Tables 5-7 (mean, max and best of ten runs).
+Three parts. (1) The default heuristic (the reduced cost against the exact (node, heading) cost-to-go):
+every world planned by ``LatticeSearch`` (the exact lattice optimum) and by ACO and ACA at 30 ants x 50
+iterations over ten seeds; the first iteration usually holds the optimum already, so ratios of 1.000
+and ties are expected. (2) Paper A as written (``heuristic="paper"``: ``eta = r / d``, heading-blind,
+moves beyond the turn allowance not allowed, Eq. 24's additive field term): ACO and ACA on paper_2d and
+paper_3d over 30 paired seeds (the same seed for both), with Paper A's four claims as targets and a
+Wilcoxon signed-rank test of the paired costs; the mean/quartile convergence curves (best-so-far over
+the optimum) are stored for the paper_reproduction notebook. (3) Multi-route refinement on the random
+2D suite: ``refine(plan)`` of the lattice optimum against ``refine_best(plan, alternatives=4)``
+(the plan's route and up to three distinct ACA routes).
 
-2D worlds use a 1 m lattice; 3D worlds the library's default (paper_3d 250 m, ~13k nodes; the random
-3D worlds 200 m), where ``LatticeSearch`` is exact. With the colonies' default heuristic (the reduced
-cost against the exact (node, heading) cost-to-go, ``turn_gain = 1``) the first iteration usually
-holds the optimum already, so ratios of 1.000 and ACA/ACO ties are expected (see
-:mod:`skyroute.core.planners._colony`).
-
-A second table runs both colonies with Paper A's own heuristic, ``eta = r / d(j, G)`` (ACA with
-``lam = 1``; the one-step turn charge at 0.15, as this table was first run): that is where the
-potential field and the pheromone have work to do, and where Paper A's claim is tested.
-
-Timing: the per-problem set-up a colony caches on the problem (the reverse Dijkstras over nodes and
-(node, heading) states, heading tables, the APF field) is paid by a one-iteration warm-up and reported as ``setup s``; ``wall s`` is the median
-planning time after it, and ``cpu s`` the process time, which is what to read when the machine is busy.
+Timing: the per-problem set-up a colony caches on the problem is paid by a one-iteration warm-up and
+reported as ``setup s``; ``wall s`` is the median planning time after it, ``cpu s`` the process time,
+which is what to read when the machine is busy.
 """
 
 from __future__ import annotations
@@ -35,6 +30,7 @@ from skyroute.core.plan import Status, Termination
 from skyroute.core.planners import LatticeSearch, make_planner
 from skyroute.core.problem import Problem
 
+from .colony_paper import multi_route, paper_mode
 from .worlds import random_world_2d, random_world_3d
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -42,11 +38,6 @@ COLONIES = ("aco", "aca")
 N_ANTS, N_ITERATIONS = 30, 50
 EXACT_TRANSITIONS = 25_000_000  # LatticeSearch's default: exact (a true lower bound) on every world here
 RES_2D, RES_3D = 1.0, None  # 3D: the library's default lattice (paper_3d 250 m, ~13k nodes; random 3D 200 m)
-# Paper A's own setting: eta = r / d(j, G) for both; ACA at the field weight that suits that weak heuristic.
-# turn_gain stays at the one-step turn charge this table was first run with (0.15; the engine default of 1 is
-# tuned for the geodesic heuristic, whose cost-to-go carries the turns).
-PAPER_HEURISTIC = {"aco": {"distance": "euclidean", "turn_gain": 0.15},
-                   "aca": {"distance": "euclidean", "lam": 1.0, "turn_gain": 0.15}}
 
 
 def _worlds(quick: bool):
@@ -109,9 +100,9 @@ def _timing_row(quick: bool) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    """Run the suite; ``quick`` shrinks it (6 small worlds, 3 seeds) to about half a minute."""
+    """Run the suite; ``quick`` shrinks every part (fewer worlds and seeds) to a couple of minutes."""
     seeds = range(3 if quick else 10)
-    rows, reference, literal = [], [], []
+    rows, reference = [], []
     for suite, world, scenario, res in _worlds(quick):
         problem = Problem.build(scenario, resolution=res)
         t = time.perf_counter()
@@ -123,30 +114,22 @@ def run(quick: bool = False) -> dict:
         for name in COLONIES:
             runs, setup = _run_colony(name, problem, seeds)
             rows.append(_row(suite, world, name, problem, exact.cost.objective, runs, setup))
-        if problem.scenario.dim == 2:
-            for name, params in PAPER_HEURISTIC.items():
-                runs, setup = _run_colony(name, problem, seeds, **params)
-                literal.append(_row(suite, world, name, problem, exact.cost.objective, runs, setup))
     timing = _timing_row(quick)
-    return {"description": __doc__.split("\n\n")[0], "targets": _targets(rows, timing, quick) + _paper_heuristic(literal),
-            "tables": {"colonies against the exact optimum": rows, "exact reference (LatticeSearch)": reference,
-                       "100 x 100 lattice timing": timing,
-                       "Paper A's heuristic eta = r/d (distance='euclidean'; ACA lam=1), 2D worlds": literal}}
-
-
-def _paper_heuristic(rows: list[dict]) -> list[dict]:
-    """Informational: ACA against ACO when both use Paper A's straight-line heuristic (Eq. 18)."""
-    worlds = sorted({r["world"] for r in rows})
-    by = {(r["world"], r["planner"]): r for r in rows}
-    wins = [by[(w, "aca")]["median"] <= by[(w, "aco")]["median"] * (1 + 1e-9) for w in worlds]
-    ratios = {p: np.median([by[(w, p)]["ratio"] for w in worlds]) for p in COLONIES}
-    return [{"target": "(informational) with Paper A's eta = r/d, ACA median cost <= ACO's on >= 80% of 2D worlds",
-             "measured": f"{sum(wins)}/{len(wins)} = {np.mean(wins):.0%}; median ratio to optimum ACO "
-                         f"{ratios['aco']:.3f}, ACA {ratios['aca']:.3f}", "met": bool(np.mean(wins) >= 0.8)}]
+    paper = paper_mode(quick)
+    multi = multi_route(quick)
+    return {"description": __doc__.split("\n\n")[0],
+            "targets": paper["targets"] + multi["targets"] + _targets(rows, timing, quick),
+            "tables": {"Paper A as written (heuristic='paper'), paired seeds": paper["rows"],
+                       "Paper A claims, ACA against ACO": paper["claims"],
+                       "multi-route refinement, random 2D suite": multi["rows"],
+                       "colonies against the exact optimum (default heuristic)": rows,
+                       "exact reference (LatticeSearch)": reference,
+                       "100 x 100 lattice timing": timing},
+            "curves": paper["curves"], "paths": paper["paths"]}
 
 
 def _targets(rows: list[dict], timing: list[dict], quick: bool) -> list[dict]:
-    """Issue 4's targets, each with the measured value and whether it is met."""
+    """Issue 4's targets (default heuristic), each with the measured value and whether it is met."""
     by = {(r["world"], r["planner"]): r for r in rows}
     worlds = sorted({r["world"] for r in rows})
     aca = [r for r in rows if r["planner"] == "aca"]
@@ -165,7 +148,7 @@ def _targets(rows: list[dict], timing: list[dict], quick: bool) -> list[dict]:
     wins = [by[(w, "aca")]["median"] <= by[(w, "aco")]["median"] * (1 + 1e-9) for w in worlds]
     ties = sum(abs(by[(w, "aca")]["median"] - by[(w, "aco")]["median"]) <= 1e-9 * max(1.0, abs(by[(w, "aco")]["median"]))
                for w in worlds)
-    target("ACA median cost <= ACO's on >= 80% of worlds (same budget)",
+    target("default heuristic: ACA median cost <= ACO's on >= 80% of worlds (same budget)",
            f"{sum(wins)}/{len(wins)} = {np.mean(wins):.0%} ({ties} of them ties)", np.mean(wins) >= 0.8)
     itc = float(np.median([r["iterations to converge"] for r in aca if r["iterations to converge"] is not None]))
     target("ACA median iterations to converge <= 20", f"{itc:g}", itc <= 20)

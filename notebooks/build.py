@@ -121,60 +121,102 @@ display(Image(filename=str(OUT / "scatter.png")))
 """),
 ]
 
+PAPER_A_DISCUSSION = """\
+**Reading the table.** PAPER_A_VERDICT
+"""
+
 PAPER_REPRODUCTION = [
-    new_markdown_cell("# Reproducing the papers\n\nPaper A: ACO against the ACA hybrid at the same budget (Fig. 6, "
-                      "Figs. 10-11, Tables 5-7: mean, max and best cost over ten runs). Paper B: APF, Bug2 and the "
-                      "improved APF+Bug2 on the large wall (Table 4) and the sensor-failure experiments (Table 5)."),
+    new_markdown_cell("# Reproducing the papers\n\nPaper A: ACO against the ACA hybrid at the same budget, with Paper A's "
+                      "own heuristic (Fig. 6, Figs. 7-11, the inflection counts of Figs. 4-5). Paper B: APF, Bug2 and the "
+                      "improved APF+Bug2 on the large wall (Table 4) and the sensor-failure experiments (Table 5).\n\n"
+                      "The Paper A figures below come from the committed colony benchmark "
+                      "(`python -m benchmarks colony`, `benchmarks/results/colony.json`: 30 paired seeds per world, "
+                      "30 ants x 50 iterations); a few of its runs are repeated live here."),
     new_code_cell(SETUP),
-    new_markdown_cell("## Paper A, 2D"),
+    new_markdown_cell("## Paper A as written: `heuristic=\"paper\"`\n\n"
+                      "`eta = 1/d(j, goal)` (Eq. 18), heading-blind, 8-connected in 2D (26 in 3D); the allowed set of Eq. 15 "
+                      "leaves out moves that turn beyond the 45 deg lattice turn allowance (the turn penalty `K_T` as a hard "
+                      "rule); ACA adds `a_eff * lambda * |F| * max(cos theta, 0)` to `eta` (Eq. 24), with the control factor "
+                      "`a_eff = max(0.2, d/D * (K-k)/K)`; pheromone update of Eq. 17 on the iteration-best and global-best "
+                      "paths. Costs are the seven-term objective of our cost model, so the reference is the exact lattice "
+                      "optimum (`LatticeSearch`), a lower bound of every colony's cost."),
+    new_code_cell("""\
+import json
+RES = json.loads((ROOT / "benchmarks" / "results" / "colony.json").read_text())
+rows = RES["tables"]["Paper A as written (heuristic='paper'), paired seeds"]
+for r in rows:
+    print(f"{r['world']:9s} {r['planner']}: median {r['median ratio']:.3f} x optimum (best {r['best ratio']:.3f}, worst "
+          f"{r['worst ratio']:.3f}), iterations to final best {r['median iterations to final best']:g}, "
+          f"inflections {r['median inflections']:g}, {r['seeds']} seeds")
+"""),
+    new_markdown_cell("A few of those runs, repeated here (same seeds, same code: the same numbers unless the cost model "
+                      "changed since the benchmark was run):"),
     new_code_cell("""\
 scenario = skyroute.load_scenario(EX / "paper_2d.toml")
 problem = skyroute.Problem.build(scenario, resolution=1.0)
 optimum = skyroute.plan(scenario, "lattice", problem=problem)
-seeds = range(3 if QUICK else 10)
-runs = {name: [skyroute.plan(scenario, name, problem=problem, seed=s) for s in seeds] for name in ("aco", "aca")}
-print(f"lattice optimum {optimum.cost.objective:.5f}")
-for name, plans in runs.items():
-    c = np.array([p.cost.objective for p in plans])
-    it = [p.iterations_to_converge for p in plans]
-    print(f"{name}: mean {c.mean():.5f}  max {c.max():.5f}  best {c.min():.5f}  ratio to optimum {np.median(c) / optimum.cost.objective:.4f}  "
-          f"median iterations to converge {np.median(it):.0f}  inflections {np.median([p.inflection_points for p in plans]):.0f}")
-aca_med = np.median([p.cost.objective for p in runs["aca"]])
-assert aca_med <= 1.01 * optimum.cost.objective + 1e-12  # the issue's target on paper_2d
-assert all(p.cost.objective >= optimum.cost.objective - 1e-9 for ps in runs.values() for p in ps)  # optimum is a lower bound
+live = {name: [skyroute.plan(scenario, name, problem=problem, seed=s, heuristic="paper") for s in range(3)] for name in ("aco", "aca")}
+for name, plans in live.items():
+    print(name, [round(p.cost.objective / optimum.cost.objective, 3) for p in plans], "x optimum, inflections",
+          [p.inflection_points for p in plans])
+assert all(p.cost.objective >= optimum.cost.objective - 1e-9 for ps in live.values() for p in ps)  # the optimum is a lower bound
 """),
-    new_markdown_cell("With the default heading-aware cost-to-go heuristic both colonies hold the lattice optimum from the "
-                      "first iterations. Paper A's own heuristic, eta = 1/d(j, goal) (`distance=\"euclidean\"`), is where "
-                      "the pheromone and the potential field do the work:"),
+    new_markdown_cell("### Convergence (Paper A Fig. 6 and Figs. 7-9): mean best-so-far cost over 30 seeds, interquartile band"),
     new_code_cell("""\
-paper_runs = {name: [skyroute.plan(scenario, name, problem=problem, seed=s, distance="euclidean") for s in seeds] for name in ("aco", "aca")}
-for name, plans in paper_runs.items():
-    c = np.array([p.cost.objective for p in plans])
-    print(f"{name} (eta = 1/d): mean {c.mean():.5f}  max {c.max():.5f}  best {c.min():.5f}  ratio to optimum {np.median(c) / optimum.cost.objective:.3f}  "
-          f"inflections {np.median([p.inflection_points for p in plans]):.0f}")
-runs = paper_runs  # the convergence figure below shows Paper A's setting
+fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+for ax, world in zip(axes, ("paper_2d", "paper_3d")):
+    for name, colour in (("aco", "tab:blue"), ("aca", "tab:red")):
+        c = RES["curves"].get(f"{world}/{name}")
+        if c is None:
+            continue
+        it = np.arange(1, len(c["mean"]) + 1)
+        ax.plot(it, c["mean"], color=colour, label=f"{name.upper()} mean")
+        ax.fill_between(it, c["q25"], c["q75"], color=colour, alpha=0.2, label=f"{name.upper()} 25-75%")
+    ax.axhline(1.0, color="k", ls=":", label="lattice optimum")
+    ax.set_xlabel("iteration"); ax.set_ylabel("best cost / lattice optimum"); ax.set_title(world); ax.legend()
+fig.tight_layout(); fig.savefig(OUT / "paper_a_convergence.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_convergence.png")))
 """),
+    new_markdown_cell("### Paths (Paper A Figs. 4-5): the cheapest run of each colony, with its inflection count"),
     new_code_cell("""\
-fig, ax = plt.subplots(figsize=(6, 4))
-for name, plans in runs.items():
-    h = np.array([p.history_best for p in plans])
-    ax.plot(np.arange(1, h.shape[1] + 1), np.median(h, axis=0), label=f"{name} (median best of {len(plans)} runs)")
-ax.axhline(optimum.cost.objective, color="k", ls=":", label="lattice optimum")
-ax.set_yscale("log"); ax.set_xlabel("iteration"); ax.set_ylabel("objective"); ax.legend(); ax.set_title("Paper A Fig. 6 (2D)")
-fig.savefig(OUT / "paper_a_fig6.png", dpi=100); plt.close(fig)
-display(Image(filename=str(OUT / "paper_a_fig6.png")))
-"""),
-    new_markdown_cell("## Paper A, 3D, iteration cap 20 (Figs. 10-11)"),
-    new_code_cell("""\
+from skyroute.viz.world import draw_world
 s3 = skyroute.load_scenario(EX / "paper_3d.toml")
-p3 = skyroute.Problem.build(s3)
-cap = skyroute.Termination(max_iterations=20)
-runs3 = {name: [skyroute.plan(s3, name, problem=p3, seed=s, termination=cap) for s in range(2 if QUICK else 10)] for name in ("aco", "aca")}
-for name, plans in runs3.items():
-    c = np.array([p.cost.objective for p in plans])
-    print(f"{name}: mean {c.mean():.3f} max {c.max():.3f} best {c.min():.3f}; median iterations to converge "
-          f"{np.median([p.iterations_to_converge for p in plans]):.0f}; median time {np.median([p.wall_time_s for p in plans]):.2f} s")
+fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+for ax, world, scen in ((axes[0], "paper_2d", scenario), (axes[1], "paper_3d", s3)):
+    draw_world(ax, scen, labels=False)
+    for name, colour, ls in (("lattice", "k", ":"), ("aco", "tab:blue", "-"), ("aca", "tab:red", "-")):
+        p = RES["paths"].get(f"{world}/{name}")
+        if p is None:
+            continue
+        w = np.array(p["waypoints"])
+        ax.plot(w[:, 0], w[:, 1], ls=ls, color=colour, lw=1.6,
+                label=f"{name}: {p['inflections']} inflections, {p['ratio']:.2f} x optimum")
+    ax.legend(fontsize=7, loc="lower left"); ax.set_title(f"{world} (top view)")
+fig.tight_layout(); fig.savefig(OUT / "paper_a_paths.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_paths.png")))
 """),
+    new_markdown_cell("### The 3D cone world: altitude along the cheapest ACA and ACO runs"),
+    new_code_cell("""\
+fig, ax = plt.subplots(figsize=(7, 3.5))
+for name, colour in (("lattice", "k"), ("aco", "tab:blue"), ("aca", "tab:red")):
+    p = RES["paths"].get(f"paper_3d/{name}")
+    if p is None:
+        continue
+    w = np.array(p["waypoints"])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w[:, :2], axis=0), axis=1))])
+    ax.plot(s / 1000, w[:, 2], color=colour, label=name)
+ax.set_xlabel("horizontal distance flown (km)"); ax.set_ylabel("altitude (m)"); ax.legend()
+fig.tight_layout(); fig.savefig(OUT / "paper_a_3d_profile.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_3d_profile.png")))
+"""),
+    new_markdown_cell("### Paper A's claims, our figures"),
+    new_code_cell("""\
+claims = RES["tables"]["Paper A claims, ACA against ACO"]
+print(f"{'world':9s} | {'claim':70s} | {'our figure':32s} | reproduced")
+for c in claims:
+    print(f"{c['world']:9s} | {c['claim'].split(': ', 1)[1]:70s} | {c['our figure']:32s} | {'yes' if c['reproduced'] else 'NO'}")
+"""),
+    new_markdown_cell(PAPER_A_DISCUSSION),
     new_markdown_cell("## Paper B, the large wall (Table 4)"),
     new_code_cell("""\
 from skyroute.core.local import PotentialField, Bug2, PotentialFieldBug2, Sensor, simulate
@@ -192,7 +234,16 @@ from skyroute.viz.local import plot_paths
 plot_paths(wall, sims, OUT / "paper_b_wall.png")
 display(Image(filename=str(OUT / "paper_b_wall.png")))
 """),
-    new_markdown_cell("## Paper B, brief sensor failure (Table 5): fixed and moving target"),
+    new_markdown_cell("## Paper B, brief sensor failure (Table 5): fixed and moving target\n\n"
+                      "**What is set by the world and what is a result.** Paper B does not publish its geometry, so our "
+                      "worlds place the obstacles to match its set-up. The *without rule* minimum distances, 2.446 m "
+                      "(fixed target) and 2.325 m (moving target), are **built into the obstacle placement**: obstacle "
+                      "No. 2 is centred 3.446 m off the straight line (radius 1 m) and No. 3 of the moving scene where "
+                      "the blind UAV passes at 2.325 m. Reproducing those two numbers shows only that the UAV flies straight "
+                      "when its faulty sensor cannot see the obstacle. Also fixed by the set-up: the 4.5 m at which the "
+                      "fault starts, the 2 m faulty range, the 3 m influence radius and the 4 m expanded radius "
+                      "(Table 5). The *with rule* distances (Paper B 3.418 m and 3.563 m) are **results** of the "
+                      "dead-reckoned repulsion; the check is that they exceed the 3 m influence radius."),
     new_code_cell("""\
 from skyroute.viz.local import plot_repulsion_distance
 for world, body, paper in (("sensor_fault", 1, (2.446, 3.418)), ("sensor_fault_moving", 2, (2.325, 3.563))):

@@ -5,8 +5,8 @@ lattice optimum's corridor is not always the one whose refined trajectory is che
 per cent dearer on the lattice may refine lower (its corridor is wider, or its turns smooth out). The
 ant colony's population visits such routes; :func:`refine_best` refines the plan's own route, then
 the colony's distinct alternatives (``Plan.alternatives``, distinct by discrete Fréchet distance)
-whose discrete cost is close enough to the plan's to have a chance, and returns the cheapest
-trajectory that verifies. The first route is the plan's, so the result is never worse than
+whose discrete cost is close enough to the plan's to have a chance, within a time budget (half the
+plan's own refinement by default), and returns the cheapest trajectory that verifies. The first route is the plan's, so the result is never worse than
 ``refine(plan)`` under the same options.
 
 Entry point: ``skyroute.refine.multi.refine_best(plan, alternatives=K)`` (``K <= 4`` routes in all).
@@ -14,6 +14,7 @@ Entry point: ``skyroute.refine.multi.refine_best(plan, alternatives=K)`` (``K <=
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -27,22 +28,30 @@ from .pipeline import Trajectory, refine
 MAX_ROUTES = 4
 SCREEN = 1.25
 """An alternative is refined only when its discrete objective is at most ``SCREEN`` times the plan's
-(plus 2% of the objective per metre of straight flight, for worlds whose optimum is near 0): dearer
-routes have not refined lower on the random 2D suite, and each refinement costs a full NLP solve."""
-COLONY_ITERATIONS = 50
+(plus 2% of the objective per metre of straight flight, for worlds whose optimum is near 0): each
+refinement is a full NLP solve, and the cheapest lattice routes are tried first."""
+COLONY_ITERATIONS = 30
+BUDGET = 0.5
+ALT_ROUNDS = 2
+"""NLP rounds of an alternative's refinement: on the random 2D worlds the second round already reached
+the full solve's cost, at about half its time."""
+COLONY_BETA = 2.0
+"""The alternatives' colony's heuristic exponent: at the default 4 its ants keep to the optimum's corridor
+(0-1 distinct routes within SCREEN on eight random 2D worlds), at 2 they spread (0-3)."""
 
 
 def candidate_routes(plan: Plan, count: int, *, seed: int = 0, planner: str = "aca") -> list[tuple[float, np.ndarray]]:
     """(discrete objective, waypoints) of up to ``count`` distinct routes, the plan's own first.
 
     The others are ``plan.alternatives``; a plan without them (``LatticeSearch``) gets them from a
-    colony (``planner``, default parameters, 50 iterations, ``seed``) run on the plan's problem.
+    colony (``planner`` with ``beta = COLONY_BETA``, ``COLONY_ITERATIONS`` iterations, ``seed``) run on the
+    plan's problem.
     """
     problem = plan.problem
     own = (plan.cost.objective, np.asarray(plan.waypoints, float))
     alts = list(plan.alternatives)
     if not alts and count > 1:
-        colony = make_planner(planner, n_alternatives=count).plan(
+        colony = make_planner(planner, n_alternatives=count, beta=COLONY_BETA).plan(
             problem, termination=Termination(max_iterations=COLONY_ITERATIONS), seed=seed)
         if colony:
             alts = [colony.waypoints, *colony.alternatives]
@@ -51,11 +60,15 @@ def candidate_routes(plan: Plan, count: int, *, seed: int = 0, planner: str = "a
 
 
 def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, screen: float = SCREEN,
-                planner: str = "aca", **options) -> Trajectory:
+                budget: float = BUDGET, planner: str = "aca", first: Trajectory | None = None, **options) -> Trajectory:
     """The cheapest verified refinement among the plan's route and up to ``alternatives - 1`` distinct others.
 
     ``alternatives``: routes refined at most, the plan's included (1..4; 1 is ``refine(plan)``).
     ``screen``: alternatives whose discrete objective exceeds ``screen`` times the plan's are skipped.
+    ``budget``: the alternatives' refinements together take at most ``budget`` times the plan's own
+    refinement (each gets the time left as its ``time_limit`` and at most ``ALT_ROUNDS`` NLP rounds),
+    so the whole call costs about ``1 + budget`` single refinements plus the colony's run.
+    ``first``: ``refine(plan, **options)`` when the caller has it already (it is not recomputed).
     ``options`` go to every ``refine`` call. The returned trajectory's ``report.extra["multi"]`` lists
     each route's discrete objective, refined cost, status and time, and which was kept (``chosen``, 0
     the plan's own route).
@@ -63,23 +76,30 @@ def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, sc
     if isinstance(alternatives, bool) or not isinstance(alternatives, int) or not 1 <= alternatives <= MAX_ROUTES:
         raise ValueError(f"The 'alternatives' parameter of refine_best must be an int in the range [1, {MAX_ROUTES}]. "
                          f"Got {alternatives!r} instead.")
-    if not (isinstance(screen, int | float) and screen >= 1.0):
-        raise ValueError(f"The 'screen' parameter of refine_best must be a float in the range [1, inf). Got {screen!r} instead.")
+    for name, value, low in (("screen", screen, 1.0), ("budget", budget, 0.0)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value >= low:
+            raise ValueError(f"The '{name}' parameter of refine_best must be a float in the range [{low:g}, inf). "
+                             f"Got {value!r} instead.")
     t0 = time.perf_counter()
-    best = refine(plan, **options)
-    if not plan or alternatives == 1 or plan.problem is None:
-        return best
+    best = first if first is not None else refine(plan, **options)
+    per_metre = abs(plan.cost.objective) / max(plan.length, 1e-9) if plan else 0.0
+    if not plan or alternatives == 1 or plan.problem is None or budget == 0 or plan.cost.objective <= 1e-9:
+        return best  # nothing to compare, or the free straight line: no route is cheaper
     routes = candidate_routes(plan, alternatives, seed=seed, planner=planner)
-    per_metre = abs(plan.cost.objective) / max(plan.length, 1e-9)
     limit = screen * plan.cost.objective + 0.02 * per_metre * plan.length
-    log = [_entry(routes[0][0], best, 0.0)]
+    allowance = budget * best.report.wall_time_s
+    spent = 0.0
+    log = [_entry(routes[0][0], best, best.report.wall_time_s)]
     chosen = 0
     for i, (j, route) in enumerate(routes[1:], start=1):
-        if j > limit:
+        left = min(allowance - spent, options.get("time_limit", math.inf))
+        if j > limit or left <= 0.0:
             log.append({"objective": j, "refined": None, "status": "SKIPPED", "time_s": 0.0})
             continue
         t = time.perf_counter()
-        traj = refine(replace(plan, waypoints=route, cost=plan.problem.cost.evaluate(route), alternatives=()), **options)
+        alt = replace(plan, waypoints=route, cost=plan.problem.cost.evaluate(route), alternatives=())
+        traj = refine(alt, **{**options, "time_limit": left, "max_rounds": min(options.get("max_rounds", ALT_ROUNDS), ALT_ROUNDS)})
+        spent += time.perf_counter() - t
         log.append(_entry(j, traj, time.perf_counter() - t))
         if _better(traj, best):
             best, chosen = traj, i

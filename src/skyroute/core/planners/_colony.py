@@ -399,6 +399,35 @@ class ColonyPlanner(Planner):
                 run.restarts += 1
         return run
 
+    def walk_log10_probability(self, problem: Problem, nodes: np.ndarray) -> float:
+        """log10 of the probability that one ant of the first iteration (``tau = tau0`` everywhere) walks ``nodes``.
+
+        ``nodes``: lattice node indices from the start to the goal. A diagnostic of the heuristic alone
+        (uniform pheromone cancels from Eq. 15): how likely the colony is to sample a route at all
+        before pheromone can reinforce it. ``-inf`` when a move is not allowed (absent, revisited, or
+        a turn the step rule excludes).
+        """
+        nodes = np.asarray(nodes, np.int64)
+        graph = ColonyGraph.of(problem)
+        model = step_model(problem, self._kind(), self.turn_gain)
+        inv = inverse_eta(graph, self.eta_factor(problem, 0, self.max_iterations))
+        visited = np.zeros(graph.nbr.shape[0], bool)
+        visited[[nodes[0], -1]] = True  # the start, and the sink row of absent slots
+        prev_h, total = 0, 0.0
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+                x = model.move[a] + model.turn[prev_h, graph.heading[a]] - model.offset[a, prev_h]
+                if inv is not None:
+                    x = x * inv[a]
+                w = np.where(np.isfinite(x) & ~visited[graph.nbr[a]], 1.0 / x**self.beta, 0.0)
+                slot = np.flatnonzero(graph.nbr[a] == b)
+                if slot.size == 0 or w[slot[0]] <= 0.0:
+                    return -math.inf
+                total += math.log10(w[slot[0]] / w.sum())
+                prev_h = int(graph.heading[a, slot[0]])
+                visited[b] = True
+        return total
+
     def _kind(self) -> str:
         """The step model's kind: ``paper``, or the ``distance`` of the cost-to-go heuristic."""
         return "paper" if self.heuristic == "paper" else self.distance
