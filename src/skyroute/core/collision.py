@@ -8,6 +8,13 @@ off the surface by ``touch_tolerance`` is free. 2D worlds are embedded in 3D as 
 Round shapes that FCL cannot represent exactly are tessellated conservatively, so FCL may report contact
 up to ``tessellation_error`` metres outside the exact shape, never inside it.
 
+Terrain is judged at its own resolution by :mod:`.ground` (exact altitude above a bilinear heightmap
+along each segment, hills bounded analytically), not by FCL: a triangulated surface is not the bilinear
+one. FCL keeps a mesh of the terrain at the heightmap's own vertices for distance queries only.
+
+This module owns the FCL objects it builds for scenario shapes (a cache keyed by the shape's identity);
+it never stores them on the scenario's objects.
+
 Two FCL facts shape this module (python-fcl 0.7): signed-distance mode is wrong for tiny query spheres
 (it reports the distance to a box corner instead of a face), so outside distances use the unsigned mode
 with a zero-radius sphere and only penetrating queries use the signed mode; and ``fcl.Cone`` is centred
@@ -35,11 +42,14 @@ from .geometry import (
     sdf_gradient,
     union_sdf,
 )
+from .ground import IdentityCache, cell_size, segment_clearance
 from .scenario import Scenario
 
 _CURVED = (Cone, Ellipsoid)  # convex primitives whose FCL (GJK) distances need refining
 SEGMENTS = 96  # facets per circle when a round shape must be tessellated (circumscribed: conservative)
 _SLAB = 1.0  # half-thickness (m) of the slab that embeds a 2D world in 3D
+_TERRAIN_CELLS = 512  # cap on the cells per axis of an analytic terrain's distance mesh
+_FCL_OBJECTS = IdentityCache()  # FCL objects of scenario shapes (meshes), owned here
 
 
 class _MeshModel(fcl.BVHModel):
@@ -200,35 +210,36 @@ def fcl_geometry(shape: Shape, dim: int, zlim: tuple[float, float]) -> tuple[obj
     raise TypeError(f"no FCL geometry for {type(shape).__name__}")
 
 
-def terrain_mesh(scenario: Scenario, cells: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    """Closed slab mesh of the terrain surface over the bounds (down to below the floor)."""
+def terrain_mesh(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulated terrain surface for FCL distance queries: the heightmap's own vertices, or for
+    analytic hills a grid of :func:`~.ground.cell_size` over the bounds (at most 512 cells a side)."""
+    terrain = scenario.terrain
     lo, hi = scenario.bounds.lo, scenario.bounds.hi
-    xs, ys = np.linspace(lo[0], hi[0], cells + 1), np.linspace(lo[1], hi[1], cells + 1)
+    if terrain.grid is not None:
+        xs, ys = terrain.grid[0], terrain.grid[1]
+    else:
+        step = cell_size(terrain)
+        nx, ny = (int(min(_TERRAIN_CELLS, max(1, np.ceil((hi[k] - lo[k]) / step)))) for k in (0, 1))
+        xs, ys = np.linspace(lo[0], hi[0], nx + 1), np.linspace(lo[1], hi[1], ny + 1)
     gx, gy = np.meshgrid(xs, ys)
-    gz = scenario.terrain.height(np.column_stack([gx.ravel(), gy.ravel()]))
-    n = cells + 1
-    top = np.column_stack([gx.ravel(), gy.ravel(), gz])
-    bottom = top.copy()
-    bottom[:, 2] = lo[2] - 10.0
-    verts = np.vstack([top, bottom])
-    tris = []
-    for r in range(cells):
-        for c in range(cells):
-            a, b, d, e = r * n + c, r * n + c + 1, (r + 1) * n + c, (r + 1) * n + c + 1
-            tris += [[a, b, e], [a, e, d], [n * n + a, n * n + e, n * n + b], [n * n + a, n * n + d, n * n + e]]
-    return verts, np.asarray(tris, int)
+    gz = terrain.height(np.column_stack([gx.ravel(), gy.ravel()]))
+    nx = len(xs)
+    r, c = np.meshgrid(np.arange(len(ys) - 1), np.arange(nx - 1), indexing="ij")
+    a, b = (r * nx + c).ravel(), (r * nx + c + 1).ravel()
+    d, e = a + nx, b + nx
+    tris = np.vstack([np.column_stack([a, b, e]), np.column_stack([a, e, d])])
+    return np.column_stack([gx.ravel(), gy.ravel(), gz]), tris
 
 
 def mesh_unsigned_distance(mesh: Mesh, points: np.ndarray) -> np.ndarray:
-    """Unsigned distance (m) from points (n, 3) to a mesh surface, by FCL (cached BVH on the shape)."""
-    if mesh._fcl is None:
-        mesh._fcl = fcl.CollisionObject(_bvh(mesh.vertices, mesh.triangles), fcl.Transform())
+    """Unsigned distance (m) from points (n, 3) to a mesh surface, by FCL (its BVH cached by this module)."""
+    obj = _FCL_OBJECTS.get(mesh, "bvh", lambda: fcl.CollisionObject(_bvh(mesh.vertices, mesh.triangles), fcl.Transform()))
     req = fcl.DistanceRequest()
     out = np.empty(len(points))
     probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
     for k, p in enumerate(np.asarray(points, float)):
         probe.setTranslation(p)
-        d = fcl.distance(mesh._fcl, probe, req, fcl.DistanceResult())
+        d = fcl.distance(obj, probe, req, fcl.DistanceResult())
         out[k] = max(d, 0.0)  # touching or crossing the surface: distance 0
     return out
 
@@ -291,14 +302,15 @@ class CollisionWorld:
             self._terrain_index = len(self._objects)
             self._objects.append(fcl.CollisionObject(_bvh(*terrain_mesh(scenario)), fcl.Transform()))
             self._tags.append(("terrain", 0, "terrain"))
+        self._n_shapes = len(self._shapes)  # FCL decides collisions with objects 0.._n_shapes-1 only
         extent = float(np.max(scenario.bounds.hi - scenario.bounds.lo))
         self.touch_tolerance = 1e-9 * max(1.0, extent)
         """Contacts shallower than this (m) are touching, not entering."""
         self.tessellation_error = max((tessellation_error(s) for s in self._shapes), default=0.0)
         """Largest distance (m) by which FCL's geometry reaches outside the exact shapes."""
         self._manager = fcl.DynamicAABBTreeCollisionManager()
-        if self._objects:
-            self._manager.registerObjects(self._objects)
+        if self._n_shapes:
+            self._manager.registerObjects(self._objects[: self._n_shapes])
             self._manager.setup()
         self._index = {id(o): k for k, o in enumerate(self._objects)}
 
@@ -409,15 +421,24 @@ class CollisionWorld:
         r = self.scenario.vehicle.radius if radius is None else radius
         cap = self._capsule(a, b, r)
         req = fcl.CollisionRequest()
-        hits = [j for j, obj in enumerate(self._objects) if fcl.collide(obj, cap, req, fcl.CollisionResult())]
+        shapes = self._objects[: self._n_shapes]
+        hits = [j for j, obj in enumerate(shapes) if fcl.collide(obj, cap, req, fcl.CollisionResult())]
         if hits:
             moved = self._moved_off(a, b, r)
             if moved is not None:
                 hits = [j for j in hits if fcl.collide(self._objects[j], moved, req, fcl.CollisionResult())]
-        if self._meshes or self._terrain_index >= 0:  # wholly inside a mesh: no triangle is touched
+        if self._meshes:  # wholly inside a mesh: no triangle is touched
             inside = np.flatnonzero(self._inside_meshes(np.atleast_2d(a), np.atleast_2d(b))[0])
             hits = sorted(set(hits) | {int(j) for j in inside})
+        if self._terrain_index >= 0 and not self._ground_clear(np.atleast_2d(a), np.atleast_2d(b), r)[0]:
+            hits.append(self._terrain_index)
         return hits
+
+    def _ground_clear(self, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+        """Whether each segment's ball of radius ``r`` stays off the ground (exact, :mod:`.ground`)."""
+        a3 = np.array([self._lift(q) for q in np.asarray(a, float)]).reshape(-1, 3)
+        b3 = np.array([self._lift(q) for q in np.asarray(b, float)]).reshape(-1, 3)
+        return segment_clearance(self.scenario.terrain, a3, b3, r) >= -self.touch_tolerance
 
     def _moved_off(self, a: np.ndarray, b: np.ndarray, r: float) -> fcl.CollisionObject | None:
         """The capsule a-b, shortened by ``touch_tolerance`` at both ends and moved that far along the
@@ -432,17 +453,11 @@ class CollisionWorld:
         pts = a + t[:, None] * (b - a)
         groups = [self.scenario.obstacles] + ([self.scenario.no_fly] if self.include_no_fly else [])
         shapes = [s for g in groups for s in g]
-        c_shapes = union_sdf(shapes, pts) - r
-        terrain = self.scenario.terrain  # 3D worlds only
-        c_ground = terrain.sdf(pts) - r if terrain is not None else np.full(len(pts), np.inf)
-        c = np.minimum(c_shapes, c_ground)
+        c = union_sdf(shapes, pts) - r
         k = int(np.argmin(c))
         if c[k] < -10.0 * tol - self.tessellation_error:
             return None
-        if c_ground[k] <= c_shapes[k]:
-            n = np.array([0.0, 0.0, 1.0])  # off the ground: up
-        else:
-            n = sdf_gradient(shapes, pts[k : k + 1])[0]
+        n = sdf_gradient(shapes, pts[k : k + 1])[0]
         if not np.any(n):
             return None
         axis = b - a
@@ -460,6 +475,10 @@ class CollisionWorld:
         if not self._objects:
             return out
         r = self.scenario.vehicle.radius if radius is None else radius
+        if self._terrain_index >= 0:
+            out &= self._ground_clear(a, b, r)
+        if not self._n_shapes:
+            return out
         data = fcl.CollisionData(request=fcl.CollisionRequest())
 
         def clear(cap) -> bool:
@@ -468,20 +487,20 @@ class CollisionWorld:
             self._manager.collide(cap, data, fcl.defaultCollisionCallback)
             return not data.result.is_collision
 
-        for k in range(len(a)):
+        for k in np.flatnonzero(out):
             out[k] = clear(self._capsule(a[k], b[k], r))
             if not out[k]:  # in contact: touching is allowed, entering is not
                 moved = self._moved_off(a[k], b[k], r)
                 out[k] = moved is not None and clear(moved)
         # A capsule that meets no triangle of a mesh is either wholly outside it or wholly inside.
-        if out.any() and (self._meshes or self._terrain_index >= 0):
+        if out.any() and self._meshes:
             ids = np.flatnonzero(out)
             out[ids] = ~self._inside_meshes(a[ids], b[ids]).any(axis=1)
         return out
 
     def _inside_meshes(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(n, number of objects) bool: whether segment a[k]-b[k], known to cross no surface, lies inside
-        each triangle-mesh object (closed meshes by winding number, the terrain by its height).
+        each closed triangle-mesh object (by winding number).
 
         Three interior points are probed and all must be inside: a point exactly on a surface (a
         segment touching or sliding along a face) has a winding number of 1/2 (3/4 on a concave edge),
@@ -496,8 +515,6 @@ class CollisionWorld:
             in_box = np.all((p >= flat.min(axis=0)) & (p <= flat.max(axis=0)), axis=1)
             if in_box.any():
                 inside[in_box, j] = np.abs(winding_numbers(tri, p[in_box])) > 0.9
-        if self._terrain_index >= 0:
-            inside[:, self._terrain_index] = p[:, 2] < self.scenario.terrain.height(p)
         return inside.reshape(len(a3), len(t), -1).all(axis=1)
 
     def first_hit(self, path: np.ndarray, radius: float | None = None) -> Hit | None:

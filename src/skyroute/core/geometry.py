@@ -485,7 +485,6 @@ class Mesh(Shape):
     scale: PositiveFloat = 1.0
     _vertices: np.ndarray = PrivateAttr()
     _triangles: np.ndarray = PrivateAttr()
-    _fcl: object = PrivateAttr(default=None)
 
     @property
     def dims(self):

@@ -79,8 +79,18 @@ class AltitudeBand(_Model):
         return self
 
 
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2), for the coordinated-turn radius ``v^2 / (g tan(bank))``."""
+
+
 class Vehicle(_Model):
-    """Vehicle: collision ``radius`` (m), ``speed`` (m/s), turn/climb/dive limits (deg), altitude band, range (m)."""
+    """Vehicle: collision ``radius`` (m), ``speed`` (m/s), turn/climb/dive limits (deg), altitude band, range (m).
+
+    ``max_bank_deg`` (optional, in (0, 90)) and ``max_climb_rate`` (optional, m/s) are the flight
+    envelope behind the geometric limits: a coordinated turn at ``speed`` and bank ``phi`` has radius
+    ``speed^2 / (g tan(phi))``, and climbing at ``speed`` along angle ``gamma`` rises ``speed sin(gamma)``
+    m/s. :attr:`turn_radius_limit` and :attr:`climb_limit_deg` combine them with the geometric ones.
+    """
 
     radius: NonNegFloat = 0.0
     speed: PositiveFloat = 35.0
@@ -88,8 +98,24 @@ class Vehicle(_Model):
     min_turn_radius: NonNegFloat = 0.0
     max_climb_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
     max_dive_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
+    max_bank_deg: Annotated[float, Field(gt=0, lt=90, allow_inf_nan=False)] | None = None
+    max_climb_rate: PositiveFloat | None = None
     altitude: AltitudeBand | None = None
     max_range: PositiveFloat | None = None
+
+    @property
+    def turn_radius_limit(self) -> float:
+        """Smallest admissible turn radius (m): ``max(min_turn_radius, speed^2 / (g tan(max_bank_deg)))``."""
+        if self.max_bank_deg is None:
+            return self.min_turn_radius
+        return max(self.min_turn_radius, self.speed**2 / (GRAVITY * math.tan(math.radians(self.max_bank_deg))))
+
+    @property
+    def climb_limit_deg(self) -> float:
+        """Steepest admissible climb (deg): ``max_climb_deg``, and ``asin(max_climb_rate / speed)`` with a rate limit."""
+        if self.max_climb_rate is None or self.max_climb_rate >= self.speed:
+            return self.max_climb_deg
+        return min(self.max_climb_deg, math.degrees(math.asin(self.max_climb_rate / self.speed)))
 
 
 class Threat(_Model):
@@ -113,8 +139,35 @@ class Hill(_Model):
     sigma: PositiveFloat
 
 
+def _checked_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The heightmap with both axes ascending; a ScenarioError naming ``file`` when it is malformed."""
+    if x.ndim != 1 or y.ndim != 1 or len(x) < 2 or len(y) < 2:
+        raise ScenarioError("heightmap x and y must be 1-D arrays of at least 2 coordinates", field="file")
+    for name, axis in (("x", x), ("y", y)):
+        if not np.all(np.isfinite(axis)):
+            raise ScenarioError(f"heightmap {name} contains NaN or inf; give finite coordinates", field="file")
+        step = np.diff(axis)
+        if not (np.all(step > 0) or np.all(step < 0)):
+            raise ScenarioError(f"heightmap {name} is not strictly monotonic; sort it (and z with it)", field="file")
+    if z.shape != (len(y), len(x)):
+        raise ScenarioError(f"heightmap z has shape {z.shape}, expected (len(y), len(x)) = {(len(y), len(x))}", field="file")
+    if not np.all(np.isfinite(z)):
+        bad = np.argwhere(~np.isfinite(z))[0]
+        raise ScenarioError(f"heightmap z has NaN or inf (first at row {bad[0]}, column {bad[1]}); fill the gaps", field="file")
+    if x[1] < x[0]:
+        x, z = x[::-1], z[:, ::-1]
+    if y[1] < y[0]:
+        y, z = y[::-1], z[::-1, :]
+    return np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(z)
+
+
 class Terrain(_Model):
-    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]) or analytic ``hills``."""
+    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]) or analytic ``hills``.
+
+    The heightmap is bilinear in each cell (and extended linearly beyond its edges), which is what every
+    consumer evaluates: :meth:`height`, the exact segment checks of :mod:`skyroute.core.ground`, and the
+    refinement NLP's interpolant. Strictly decreasing axes are flipped on load.
+    """
 
     file: str | None = None
     hills: tuple[Hill, ...] = ()
@@ -135,9 +188,7 @@ class Terrain(_Model):
                     x, y, z = (np.asarray(data[k], float) for k in ("x", "y", "z"))
                 except KeyError:
                     raise ValueError("heightmap .npz needs arrays 'x', 'y' and 'z'") from None
-            if z.shape != (len(y), len(x)) or not np.all(np.isfinite(z)):
-                raise ValueError(f"heightmap z must be finite with shape (len(y), len(x)) = {(len(y), len(x))}")
-            self._grid = (x, y, z)
+            self._grid = _checked_grid(x, y, z)
         return self
 
     @property
@@ -298,6 +349,13 @@ class Scenario(_Model):
                 raise ScenarioError("an altitude band only applies to 3D worlds; remove it or give 3D bounds", field="vehicle.altitude")
             if self.terrain is not None:
                 raise ScenarioError("terrain only applies to 3D worlds; remove it or give 3D bounds", field="terrain")
+        if self.terrain is not None and self.terrain.grid is not None:
+            x, y, _ = self.terrain.grid
+            if x[0] > lo[0] or x[-1] < hi[0] or y[0] > lo[1] or y[-1] < hi[1]:
+                raise ScenarioError(
+                    f"the heightmap covers x {x[0]:g}..{x[-1]:g}, y {y[0]:g}..{y[-1]:g} but the bounds reach "
+                    f"x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g}; extend the heightmap or shrink the bounds",
+                    field="terrain.file")
         self._check_free()
         self._check_reachable()
         return self

@@ -16,6 +16,7 @@ _HINTS = {
     "greater_than": "give a larger value",
     "greater_than_equal": "give a larger value",
     "less_than_equal": "give a smaller value",
+    "less_than": "give a smaller value",
     "finite_number": "give a finite number (no NaN or inf)",
     "float_parsing": "give a number",
     "float_type": "give a number",

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import ground as ground_bounds
 from ..core.collision import CollisionWorld
 from ..core.cost import CostModel
 from ..core.scenario import Scenario
@@ -30,6 +31,9 @@ SAMPLES = 3
 """Interior samples per segment for the cost integrals and the altitude rows (Simpson-like with the ends)."""
 REGULARISER = 1e-5
 """Weight of the spacing regulariser relative to the sum of the cost weights."""
+TRUST = 1.0
+"""With terrain, each round moves every waypoint at most this many mean spacings horizontally, so that
+the ground bounds of the round (taken over that reach) hold for the whole of each segment."""
 CONVERGED = 5e-4
 """Relative improvement of the weighted cost between rounds below which the loop stops."""
 _ATTACK_EQUALITY_DEG = 0.2  # attack tolerances below this use the equality form
@@ -96,6 +100,7 @@ class Setup:
         self.origin = 0.5 * (lo + hi)
         self.scale = float(max(s.straight_distance, 1e-9))
         self.l_min, self.l_max, self.ref_length = float(l_min), float(l_max), float(ref_length)
+        self.trust = TRUST * self.ref_length / max(n - 1, 1) if (dim == 3 and terrain is not None) else math.inf
 
     # ---- frames ---------------------------------------------------------------------------------
 
@@ -151,6 +156,60 @@ class Setup:
         p[lay["hills"]] = hills.ravel()
         p[lay["planes"]] = self.empty_planes(model).ravel()
         return p
+
+    def set_ground(self, model: RefineNLP, p: np.ndarray, path: np.ndarray, lbx: np.ndarray,
+                   ubx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment ground floor and ceiling (m) for a round linearised at ``path``, and the bounds
+        ``lbx, ubx`` narrowed to the round's horizontal trust boxes (a no-op without terrain).
+
+        Segment i may move ``delta_i`` (m) in x and y this round, so it stays inside the box around its
+        current endpoints widened by ``delta_i``. Its floor is the highest ground over that box plus the
+        clearance (the altitude floor, and ``radius sqrt(1 + L^2)`` with ``L`` the box's steepest slope),
+        its ceiling the lowest ground plus ``altitude.max``; affine rows on both ends then hold the whole
+        segment, not just the sampled points. ``delta_i`` is the largest of ``trust, trust / 2, ...`` (down
+        to the terrain's cell size) whose floor the segment already clears: wide moves over open ground,
+        small ones beside a narrow peak, which a wide box would make the segment climb over.
+        """
+        lay = model.parameters.slices
+        if "ground_floor" not in lay:
+            return lbx, ubx
+        s, dim, S = self.scenario, self.scenario.dim, self.scale
+        q = np.asarray(path, float)
+        z_low = np.minimum(q[:-1, 2], q[1:, 2])
+        smallest = ground_bounds.cell_size(s.terrain)
+        levels = [self.trust / 2.0**k for k in range(12) if self.trust / 2.0**k >= smallest] or [smallest]
+        delta = np.full(len(z_low), levels[-1])
+        floor = ceiling = None
+        for level in reversed(levels):  # smallest first: it is the fallback
+            f, c = self._ground_box(q, level)
+            if floor is None:
+                floor, ceiling = f, c
+            ok = f <= z_low
+            delta[ok], floor[ok], ceiling[ok] = level, f[ok], c[ok]
+        p[lay["ground_floor"]] = floor
+        p[lay["ground_ceiling"]] = ceiling
+        reach = np.minimum(np.r_[delta[0], delta], np.r_[delta, delta[-1]])  # per waypoint: both segments' boxes
+        lbx, ubx = lbx.copy(), ubx.copy()
+        x0 = ((q - self.origin) / S).ravel()
+        for k in (0, 1):
+            idx = np.arange(1, self.n - 1) * dim + k
+            lbx[idx] = np.maximum(lbx[idx], x0[idx] - reach[1:-1] / S)
+            ubx[idx] = np.minimum(ubx[idx], x0[idx] + reach[1:-1] / S)
+        return lbx, ubx
+
+    def _ground_box(self, q: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+        """Floor and ceiling (m) of every segment of ``q`` over its box widened by ``delta`` (m)."""
+        s = self.scenario
+        veh, band = s.vehicle, s.vehicle.altitude
+        lo = np.maximum(np.minimum(q[:-1, :2], q[1:, :2]) - delta, s.bounds.lo[:2])
+        hi = np.minimum(np.maximum(q[:-1, :2], q[1:, :2]) + delta, s.bounds.hi[:2])
+        h_min, h_max = ground_bounds.box_height_range(s.terrain, lo, hi)
+        clearance = np.full(len(lo), band.min if band is not None else 0.0)
+        if veh.radius > 0:
+            slope = ground_bounds.box_slope(s.terrain, lo - veh.radius, hi + veh.radius)
+            clearance = np.maximum(clearance, veh.radius * np.sqrt(1.0 + slope**2))
+        ceiling = h_min + band.max if band is not None else np.full(len(lo), s.bounds.hi[2] + self.scale)
+        return h_max + clearance + self.margin, ceiling
 
     def empty_planes(self, model: RefineNLP) -> np.ndarray:
         """(N-1, slots, dim+1) inactive planes: ``0 . P >= -S`` holds everywhere."""
@@ -219,13 +278,15 @@ class Setup:
             else:
                 put("attack_cos", 0.0, inf)
         if dim == 3:
-            up = math.radians(veh.max_climb_deg) if veh.max_climb_deg < 90 else inf
+            up = math.radians(veh.climb_limit_deg) if veh.climb_limit_deg < 90 else inf
             down = math.radians(veh.max_dive_deg) if veh.max_dive_deg < 90 else inf
             put("climb", -down, up)
             if "altitude" in rows.slices:
                 # Samples, not the whole segment: keep the margin so the ground between them is cleared too.
                 a_min = max(band.min if band else 0.0, veh.radius) + self.margin
                 put("altitude", a_min / S, (band.max / S) if band else inf)
+                put("ground_floor", 0.0, inf)
+                put("ground_ceiling", 0.0, inf)
         put("planes_start", 0.0, inf)
         put("planes_end", 0.0, inf)
         return lbx, ubx, lbg, ubg
@@ -252,8 +313,10 @@ _ROW_NAMES = {
     "attack_cross": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
     "attack_dot": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
     "attack_cos": "terminal attack course (goal.attack_course_deg, attack_tolerance_deg)",
-    "climb": "climb/dive limit (vehicle.max_climb_deg, max_dive_deg)",
+    "climb": "climb/dive limit (vehicle.max_climb_deg, max_climb_rate, max_dive_deg)",
     "altitude": "altitude band / terrain clearance (vehicle.altitude)",
+    "ground_floor": "terrain clearance over a segment (vehicle.altitude.min, vehicle.radius)",
+    "ground_ceiling": "altitude ceiling over a segment (vehicle.altitude.max)",
     "planes_start": "collision (separating planes)", "planes_end": "collision (separating planes)",
 }
 
@@ -285,8 +348,9 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         rnd += 1
         planes, clearance, chosen = corridor.planes(path)
         setup.set_planes(model, p, planes, clearance, chosen, corridor)
+        lbx_r, ubx_r = setup.set_ground(model, p, path, lbx, ubx)
         out.planes = sum(len(c) for c in chosen)
-        sol = model.solve(x, p, lbx, ubx, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
+        sol = model.solve(x, p, lbx_r, ubx_r, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
         out.return_status, out.stats = sol.return_status, sol.stats
         cand = setup.to_path(sol.x)

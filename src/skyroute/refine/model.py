@@ -29,7 +29,11 @@ Constraints, each in the units a verifier reads:
 * start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:
   ``e_a . h / |h| >= cos(tol)`` (or the equality form for a tolerance below 0.2 deg);
 * climb and dive: ``-dive <= atan2(dz_i, |h_i|) <= climb`` (radians, 3D);
-* altitude band and terrain clearance at waypoints and samples (3D);
+* altitude band and terrain clearance at waypoints and samples (3D); with terrain also per segment
+  ``floor_i <= z <= ceiling_i`` at both ends (affine), where the corridor loop sets ``floor_i`` to the
+  highest ground over a box the segment cannot leave in this round plus the clearance, and
+  ``ceiling_i`` to the lowest ground plus ``altitude.max``: the whole segment then clears the floor
+  between the samples too, however narrow a peak (see :meth:`~.loop.Setup.set_ground`);
 * collision: per segment and slot, both endpoints beyond the slot's plane ``n . P >= beta`` (affine): the
   whole swept segment is then clear of the convex piece behind it (see :mod:`.corridor`).
 """
@@ -198,6 +202,8 @@ class RefineNLP:
         threats = p("threats", key.threats * (dim + 2))
         cruise, base = p("cruise", 1), p("terrain_base", 1)
         hills = p("hills", key.hills * 4)
+        if terrain:
+            floor, ceiling = p("ground_floor", m), p("ground_ceiling", m)
         self.parameters = par
 
         seg_fn = _segment_function(ca, key)
@@ -245,6 +251,9 @@ class RefineNLP:
         if terrain:  # without terrain the altitude band is a bound on z
             ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
             add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg[3]).T))
+            # Both ends above the segment's floor, below its ceiling: the straight segment between them is too.
+            add("ground_floor", ca.horzcat(W[2, :-1] - floor.T, W[2, 1:] - floor.T) / S)
+            add("ground_ceiling", ca.horzcat(ceiling.T - W[2, :-1], ceiling.T - W[2, 1:]) / S)
         add("planes_start", seg[1])  # segment-major: row i * K + k
         add("planes_end", seg[2])
         self.rows = rows

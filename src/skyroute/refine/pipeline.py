@@ -133,7 +133,8 @@ class Trajectory:
     Attributes
     ----------
     waypoints : (N, dim) float array, m (ENU)
-    times : (N,) float array, s, at the vehicle's speed from the start
+    times : (N,) float array, s from the start, flown at constant airspeed ``vehicle.speed`` (a verified
+        trajectory keeps every climb within ``vehicle.max_climb_rate`` at that speed); ``flight_time_s`` is the last
     courses_deg : (N-1,) float array, course of each segment (deg clockwise from north)
     climb_deg : (N-1,) float array, flight-path angle of each segment (deg, up positive; 0 in 2D)
     report : SolveReport
@@ -160,6 +161,11 @@ class Trajectory:
         """Path length (m)."""
         return _length(self.waypoints)
 
+    @property
+    def flight_time_s(self) -> float:
+        """Time (s) from the start to the goal at ``vehicle.speed``."""
+        return float(self.times[-1]) if len(self.times) else 0.0
+
     def __bool__(self) -> bool:
         return bool(self.report.status)
 
@@ -176,6 +182,7 @@ class Trajectory:
             "cost": r.cost_after.to_dict(),
             "cost_before": r.cost_before.to_dict(),
             "times": self.times.tolist(),
+            "flight_time_s": self.flight_time_s,
             "courses_deg": self.courses_deg.tolist(),
             "climb_deg": self.climb_deg.tolist(),
             "solve": {"status": r.status.value, "stage": self.stage, "backend": r.backend, "iterations": r.iterations,
@@ -185,6 +192,12 @@ class Trajectory:
             "stages": [s.to_dict() for s in r.stages],
         })
         return _jsonable(d)
+
+
+def timestamps(path: np.ndarray, speed: float) -> np.ndarray:
+    """Time (s) at each waypoint of ``path`` (N, dim) m flown at constant airspeed ``speed`` (m/s)."""
+    seg = np.diff(np.asarray(path, float), axis=0)
+    return np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / float(speed)
 
 
 def _length(p: np.ndarray) -> float:
@@ -438,7 +451,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     chosen, status, message = _choose(records, check, nlp_message, infeasible, binding, reason is not None)
     p = chosen.waypoints
     seg = np.diff(p, axis=0)
-    times = np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / scenario.vehicle.speed
+    times = timestamps(p, scenario.vehicle.speed)
     report = SolveReport(
         status=status, message=message, backend={"nlp": "ipopt", "smooth": "osqp"}.get(chosen.name, "none"),
         iterations=iterations, solve_time_s=solve_time, wall_time_s=time.perf_counter() - t_start, rounds=rounds,
@@ -484,4 +497,4 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
 
 # Re-exported for callers who format angles like the report does.
 __all__ = ["refine", "Trajectory", "SolveReport", "RefineStatus", "StageRecord", "precheck", "default_margin",
-           "angle_diff_deg"]
+           "angle_diff_deg", "timestamps"]

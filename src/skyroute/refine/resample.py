@@ -20,15 +20,17 @@ from ..core.scenario import Scenario
 
 
 def min_spacing(scenario: Scenario) -> float:
-    """Spacing (m) at which a turn of ``max_turn_deg`` per waypoint keeps radius >= ``min_turn_radius``.
+    """Spacing (m) at which a turn of ``max_turn_deg`` per waypoint keeps radius >= the vehicle's limit.
 
     Three waypoints ``l`` apart that turn by ``theta`` lie on a circle of radius ``l / (2 sin(theta / 2))``,
-    so ``l >= R * 2 sin(max_turn / 2)`` keeps every turn at radius ``R`` or more. 0 without a radius limit.
+    so ``l >= R * 2 sin(max_turn / 2)`` keeps every turn at radius ``R`` or more, with ``R`` the vehicle's
+    ``turn_radius_limit`` (``min_turn_radius`` or the bank limit's ``v^2 / (g tan(bank))``). 0 without one.
     """
     veh = scenario.vehicle
-    if veh.min_turn_radius <= 0:
+    radius = veh.turn_radius_limit
+    if radius <= 0:
         return 0.0
-    return veh.min_turn_radius * 2.0 * math.sin(math.radians(min(veh.max_turn_deg, 180.0)) / 2.0)
+    return radius * 2.0 * math.sin(math.radians(min(veh.max_turn_deg, 180.0)) / 2.0)
 
 
 def _dedupe(path: np.ndarray) -> np.ndarray:

@@ -1,8 +1,9 @@
 """Independent verification of a trajectory against every hard constraint of its scenario.
 
 Nothing here uses the optimiser's model: collisions are decided by python-fcl swept-capsule checks of
-every segment (continuous, not sampled), the reported clearance by the exact numpy signed distances,
-angles and altitudes by direct geometry. ``refine`` only marks a trajectory SUCCESS when
+every segment (continuous, not sampled), the ground by the exact altitude above it along each segment
+(:mod:`skyroute.core.ground`: a heightmap at its own cells, hills bounded analytically), the reported
+clearance by the exact numpy signed distances, angles by direct geometry. ``refine`` only marks a trajectory SUCCESS when
 :func:`verify` says ``ok``.
 """
 
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import ground
 from ..core.collision import CollisionWorld
 from ..core.scenario import Scenario
 
@@ -75,11 +77,16 @@ class Verification:
     start_course_error_deg : float or None
         Deviation of the first course from ``start.course_deg``.
     altitude_min_m, altitude_max_m : float or None
-        Altitude range (AGL) over waypoints and samples (3D only).
+        Exact altitude range (AGL) along the whole path (3D only): between grid lines a heightmap is
+        one quadratic along a segment, hills are bounded to 1e-4 m (conservatively).
     min_turn_radius_m : float
         Smallest radius implied by spacing and turn, ``min(l_prev, l_next) / (2 sin(theta / 2))`` (m).
     in_bounds : bool
         Every waypoint lies inside the scenario's bounds.
+    turn_radius_limit_m : float
+        The vehicle's smallest admissible radius, ``max(min_turn_radius, v^2 / (g tan(max_bank_deg)))`` (m).
+    climb_limit_deg : float
+        The climb limit checked: ``max_climb_deg``, or ``asin(max_climb_rate / speed)`` when steeper.
     """
 
     ok: bool
@@ -97,6 +104,8 @@ class Verification:
     min_turn_radius_m: float
     in_bounds: bool
     tolerances: Tolerances = field(default_factory=Tolerances)
+    turn_radius_limit_m: float = 0.0
+    climb_limit_deg: float = 90.0
 
     def __bool__(self) -> bool:
         return self.ok
@@ -122,6 +131,8 @@ class Verification:
             "altitude_max_m": num(self.altitude_max_m),
             "min_turn_radius_m": num(self.min_turn_radius_m),
             "in_bounds": self.in_bounds,
+            "turn_radius_limit_m": num(self.turn_radius_limit_m),
+            "climb_limit_deg": num(self.climb_limit_deg),
         }
 
 
@@ -222,7 +233,10 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
         shown = ", ".join(f"segment {k} touches {label}" for k, label in colliding[:3])
         more = f" (and {len(colliding) - 3} more)" if len(colliding) > 3 else ""
         failures.append(f"collision: {shown}{more}")
-    spacing = max(scenario.feature_size / 16.0, 1e-6 * float(np.max(hi - lo)))
+    spacing = scenario.feature_size / 16.0
+    if scenario.terrain is not None:  # the clearance samples see the ground at its own resolution
+        spacing = min(spacing, ground.cell_size(scenario.terrain))
+    spacing = max(spacing, 1e-6 * float(np.max(hi - lo)))
     samples = dense_samples(p, spacing)
     min_clearance = float(np.min(scenario.clearance(samples))) if len(world) else math.inf
     for k, _ in colliding[:8]:  # a collision between samples: look closer, and never report it as clear
@@ -238,9 +252,12 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
     climb = climb_angles_deg(p)
     max_climb = float(max(climb.max(initial=0.0), 0.0))
     max_dive = float(max((-climb).max(initial=0.0), 0.0))
+    climb_limit = veh.climb_limit_deg
     if scenario.dim == 3:
-        if max_climb > veh.max_climb_deg + tol.angle_deg:
-            failures.append(f"climb: {max_climb:.3f} deg on segment {int(np.argmax(climb))} exceeds max_climb_deg {veh.max_climb_deg:g}")
+        if max_climb > climb_limit + tol.angle_deg:
+            which = (f"max_climb_deg {veh.max_climb_deg:g}" if climb_limit == veh.max_climb_deg else
+                     f"max_climb_rate {veh.max_climb_rate:g} m/s at speed {veh.speed:g} m/s ({climb_limit:.3f} deg)")
+            failures.append(f"climb: {max_climb:.3f} deg on segment {int(np.argmax(climb))} exceeds {which}")
         if max_dive > veh.max_dive_deg + tol.angle_deg:
             failures.append(f"dive: {max_dive:.3f} deg on segment {int(np.argmin(climb))} exceeds max_dive_deg {veh.max_dive_deg:g}")
 
@@ -264,8 +281,11 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
 
     alt_min = alt_max = None
     if scenario.dim == 3:
-        agl = scenario.altitude_agl(samples)
-        alt_min, alt_max = float(agl.min()), float(agl.max())
+        if scenario.terrain is not None:
+            seg_min, seg_max = ground.segment_agl_range(scenario.terrain, p[:-1], p[1:])
+            alt_min, alt_max = float(seg_min.min()), float(seg_max.max())
+        else:  # above z = 0 the altitude is linear along a segment: the waypoints hold its extremes
+            alt_min, alt_max = float(p[:, 2].min()), float(p[:, 2].max())
         band = veh.altitude
         if band is not None:
             if alt_min < band.min - tol.altitude_m:
@@ -274,14 +294,18 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
                 failures.append(f"altitude: {alt_max:.2f} m AGL is above altitude.max {band.max:g}")
 
     radius = _min_turn_radius(p)
-    if veh.min_turn_radius > 0 and radius < veh.min_turn_radius * (1.0 - tol.radius_rel):
-        failures.append(f"turn radius: spacing and turn give {radius:.3g} m < min_turn_radius {veh.min_turn_radius:g}")
+    r_limit = veh.turn_radius_limit
+    if r_limit > 0 and radius < r_limit * (1.0 - tol.radius_rel):
+        why = (f"min_turn_radius {veh.min_turn_radius:g}" if r_limit == veh.min_turn_radius else
+               f"the bank limit's radius {r_limit:.4g} m (v^2 / (g tan {veh.max_bank_deg:g} deg))")
+        failures.append(f"turn radius: spacing and turn give {radius:.4g} m < {why}")
 
     return Verification(
         ok=not failures, failures=tuple(failures), collision_free=not colliding, colliding_segments=tuple(colliding),
         min_clearance=min_clearance, max_turn_deg=max_turn, max_climb_deg=max_climb, max_dive_deg=max_dive,
         terminal_error_deg=terminal, start_course_error_deg=start_err, altitude_min_m=alt_min, altitude_max_m=alt_max,
-        min_turn_radius_m=radius, in_bounds=outside.size == 0, tolerances=tol,
+        min_turn_radius_m=radius, in_bounds=outside.size == 0, tolerances=tol, turn_radius_limit_m=r_limit,
+        climb_limit_deg=climb_limit if scenario.dim == 3 else 90.0,
     )
 
 
