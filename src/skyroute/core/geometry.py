@@ -489,7 +489,6 @@ class Mesh(Shape):
     scale: PositiveFloat = 1.0
     _vertices: np.ndarray = PrivateAttr()
     _triangles: np.ndarray = PrivateAttr()
-    _fcl: object = PrivateAttr(default=None)
     _tri_xyz: np.ndarray | None = PrivateAttr(default=None)
 
     @property
