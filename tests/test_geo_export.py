@@ -135,7 +135,7 @@ def test_plan_export_import_round_trip(tmp_path):
     s = world()
     traj = tmp_path / "trajectory.json"
     w = np.vstack([s.start_point, [0, -1500, 300], s.goal_point])
-    traj.write_text(json.dumps({"waypoints": w.tolist()}))
+    traj.write_text(json.dumps({"status": "SUCCESS", "waypoints": w.tolist()}))
     path = export_file(traj, "qgc", scenario=s)
     data = import_mission(path)
     again = scenario_from_dict(data)
@@ -170,7 +170,7 @@ def test_cli_export_formats_and_bad_input(tmp_path):
     s_file.write_text('[origin]\nlat = 47.0\nlon = 8.0\nalt_amsl = 500\n[bounds]\nmin = [0, 0, 0]\nmax = [1000, 1000, 500]\n'
                       '[start]\nposition = [10, 10, 100]\n[goal]\nposition = [990, 990, 100]\n')
     traj = tmp_path / "trajectory.json"
-    traj.write_text(json.dumps({"waypoints": [[10, 10, 100], [500, 500, 100], [990, 990, 100]], "scenario_file": str(s_file)}))
+    traj.write_text(json.dumps({"status": "SUCCESS", "waypoints": [[10, 10, 100], [500, 500, 100], [990, 990, 100]], "scenario_file": str(s_file)}))
     for fmt, suffix in (("ardupilot", ".waypoints"), ("kml", ".kml"), ("qgc", ".plan")):
         proc = subprocess.run([*CLI, "export", str(traj), "--format", fmt], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
