@@ -278,7 +278,11 @@ def _piece_lower(terrain, a, b, seg, t0, t1, q, f0, f1, sign):
         c0 -= g0 - slope * t0 - 0.5 * m * t0 * t1
         c1 -= slope + 0.5 * m * (t0 + t1)
         c2 += 0.5 * m
-    vertex = np.where(c2 > 0, -c1 / np.where(c2 > 0, 2 * c2, 1.0), t0)
+    convex = c2 > 0
+    vertex = t0.copy()
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        vertex[convex] = -c1[convex] / (2.0 * c2[convex])
+    vertex = np.where(np.isfinite(vertex), vertex, t0)  # a vanishing c2: the ends decide
     cand = np.stack([t0, t1, np.clip(vertex, t0, t1)])
     vals = c0 + c1 * cand + c2 * cand**2
     k = np.argmin(vals, axis=0)
@@ -325,6 +329,9 @@ def segment_clearance(terrain: Terrain, a: np.ndarray, b: np.ndarray, radius: fl
 
 def box_height_range(terrain: Terrain, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Lowest and highest ground (m) over each horizontal box ``lo[k]..hi[k]`` (n, 2), conservatively.
+
+    Boxes must lie over the heightmap (the scenario's bounds do): beyond it the edge cells extend
+    linearly, past their corner values.
 
     A bilinear cell's extremes are at its corners, a hill's at the box point nearest to (farthest from)
     its centre; the hills' bounds add up.
