@@ -2,7 +2,7 @@
 
 A realistic-looking surface without a download: a valley floor near 600 m AMSL rising to ridges of
 about 1100 m, made of a few Gaussian massifs, a tilted plane and a low-amplitude ridge pattern. It is a
-GeoTIFF in EPSG:4326 (1.5 arc-second pixels, about 46 m by 32 m here), float32, deflate-compressed.
+GeoTIFF in EPSG:4326 (3 arc-second pixels as SRTM-3, about 93 m by 63 m here), float32, deflate-compressed.
 ``surface(lat, lon)`` is the exact height the tests compare the sampled terrain against.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 WEST, EAST, SOUTH, NORTH = 8.000, 8.090, 46.980, 47.040  # deg; covers the example's bounds with a margin
-PIXEL = 1.5 / 3600.0  # deg
+PIXEL = 3.0 / 3600.0  # deg: the SRTM-3 grid
 OUT = Path(__file__).with_name("geo_valley_dem.tif")
 MASSIFS = ((47.028, 8.030, 420.0, 0.0045), (46.992, 8.062, 380.0, 0.0060), (47.010, 8.078, 260.0, 0.0035))
 

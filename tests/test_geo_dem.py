@@ -127,8 +127,10 @@ def test_bundled_example_dem_matches_its_generator():
     p = rng.uniform(s.bounds.lo[:2] + 50, s.bounds.hi[:2] - 50, (300, 2))
     lat, lon, _ = pymap3d.enu2geodetic(p[:, 0], p[:, 1], 0.0, o.lat, o.lon, o.alt_amsl)
     truth = pymap3d.geodetic2enu(lat, lon, gen.surface(lat, lon), o.lat, o.lon, o.alt_amsl)[2]
-    # Two bilinear stages (DEM pixels, then the local grid) over ~40 m cells of a smooth surface.
-    assert np.max(np.abs(s.terrain.height(p) - truth)) < 2.0
+    # Two bilinear stages (DEM pixels, then the local grid) over 63 m x 93 m cells of a smooth surface
+    # whose curvature reaches ~1e-3 /m: h'' d^2 / 8 is a few metres at worst, well under a metre typically.
+    err = np.abs(s.terrain.height(p) - truth)
+    assert err.max() < 5.0 and np.median(err) < 1.0
     # Start and goal were given 120 m AGL.
     for point in (s.start_point, s.goal_point):
         assert s.altitude_agl(point[None])[0] == pytest.approx(120.0, abs=0.01)

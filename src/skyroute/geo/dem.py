@@ -32,6 +32,19 @@ def _pixel_size_m(ds, lat: float) -> float:
     return min(sx, sy) * float(ds.crs.linear_units_factor[1])
 
 
+def bilinear(a: np.ndarray, r: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``a`` (rows, cols) at fractional indices ``r``, ``c`` (pixel centres at integers), edges held."""
+    r = np.clip(r, 0.0, a.shape[0] - 1.0)
+    c = np.clip(c, 0.0, a.shape[1] - 1.0)
+    r0 = np.minimum(np.floor(r).astype(int), max(a.shape[0] - 2, 0))
+    c0 = np.minimum(np.floor(c).astype(int), max(a.shape[1] - 2, 0))
+    r1, c1 = np.minimum(r0 + 1, a.shape[0] - 1), np.minimum(c0 + 1, a.shape[1] - 1)
+    fr, fc = r - r0, c - c0
+    top = a[r0, c0] * (1 - fc) + a[r0, c1] * fc
+    bottom = a[r1, c0] * (1 - fc) + a[r1, c1] * fc
+    return top * (1 - fr) + bottom * fr
+
+
 def sample_dem(path: Path, name: str, origin: GeoOrigin, lo_xy, hi_xy, spacing: float | None = None):
     """Heightmap ``(x (nx,), y (ny,), z (ny, nx))`` in ENU metres over the box ``lo_xy``..``hi_xy``.
 
@@ -42,7 +55,6 @@ def sample_dem(path: Path, name: str, origin: GeoOrigin, lo_xy, hi_xy, spacing: 
     from rasterio.errors import RasterioError
     from rasterio.warp import transform as warp
     from rasterio.windows import Window
-    from scipy.ndimage import map_coordinates
 
     if not path.is_file():
         raise _fail(name, "not found (paths are relative to the scenario file)")
@@ -78,13 +90,13 @@ def sample_dem(path: Path, name: str, origin: GeoOrigin, lo_xy, hi_xy, spacing: 
     except RasterioError as exc:
         raise _fail(name, f"cannot be read as a GeoTIFF: {str(exc).splitlines()[0]}") from None
     bad = ~np.isfinite(band) if nodata is None else (~np.isfinite(band) | (band == nodata * 1.0))
-    coords = np.vstack([row - r0, col - c0])
+    r, c = row - r0, col - c0
     if bad.any():
-        touched = map_coordinates(bad.astype(float), coords, order=1, mode="nearest") > 0
+        touched = bilinear(bad.astype(float), r, c) > 0
         if touched.any():
             k = int(np.argmax(touched))
             raise _fail(name, f"has nodata under the scenario bounds ({int(touched.sum())} of {touched.size} samples, "
                               f"e.g. at lat {geo[k, 0]:.6f}, lon {geo[k, 1]:.6f}); fill it or shrink the bounds")
-    amsl = map_coordinates(np.where(bad, 0.0, band), coords, order=1, mode="nearest")
+    amsl = bilinear(np.where(bad, 0.0, band), r, c)
     z = origin.to_enu(np.column_stack([geo[:, :2], amsl]))[:, 2]
     return x, y, z.reshape(ny, nx)
