@@ -117,6 +117,8 @@ def plan(
         from .viz.plan import plot_plan
 
         plot_plan(result, out / "plan.png")
+    if plot and result:
+        _plot_geo(scenario, result.waypoints, out, "plan")
     if not result:
         raise typer.Exit(EXIT_NO_PATH)
     if refine:
@@ -135,8 +137,20 @@ def plan(
             from .viz.refine import plot_trajectory
 
             plot_trajectory(traj, result, out / "trajectory.png")
+            _plot_geo(scenario, traj.waypoints, out, "trajectory")
         if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
             raise typer.Exit(EXIT_NO_PATH)
+
+
+def _plot_geo(scenario, waypoints, out: Path, stem: str) -> None:
+    """Real-world worlds (an origin or a terrain) also get a hillshade map and an interactive 3D view."""
+    if scenario.origin is None and scenario.terrain is None:
+        return
+    from .viz.geo import plot_3d_html, plot_map
+
+    plot_map(scenario, waypoints, out / f"{stem}_map.png")
+    if scenario.dim == 3:
+        plot_3d_html(scenario, waypoints, out / f"{stem}_3d.html")
 
 
 def _add_geodetic(data: dict, scenario) -> None:
