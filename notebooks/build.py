@@ -77,6 +77,34 @@ assert v.collision_free
 plot_trajectory(traj3, plan3, OUT / "ptr_3d.png")
 display(Image(filename=str(OUT / "ptr_3d.png")))
 """),
+    new_markdown_cell("From the side: the route's altitude over the ground (sampled at the terrain's resolution) and the "
+                      "vertical section of every cone under it, so a route over a cone is seen to pass above it. The "
+                      "interactive 3D view (terrain, solids, plan, trajectory) is a self-contained HTML file."),
+    new_code_cell("""\
+from skyroute.viz.side import plot_side, side_profile
+from skyroute.viz.view3d import write_view
+plot_side(s3, traj3.waypoints, OUT / "ptr_3d_side.png")
+display(Image(filename=str(OUT / "ptr_3d_side.png")))
+prof = side_profile(s3, traj3.waypoints)
+clear_above = prof.points[:, 2] - prof.ground
+print(f"lowest height above the ground along the route: {clear_above.min():.0f} m")
+assert clear_above.min() > 0
+html = write_view(s3, OUT / "ptr_3d_view.html", plan=plan3.waypoints, trajectory=traj3.waypoints)
+print(f"3D view: {html.name}, {html.stat().st_size / 1e6:.1f} MB, opens offline")
+"""),
+    new_markdown_cell("## Convergence over seeds\n\nACA on the 2D world with three seeds: the mean of the best cost "
+                      "(solid) and of each iteration's mean (dashed), with the min-max spread over seeds shaded."),
+    new_code_cell("""\
+from skyroute.viz.plan import convergence_bands, plot_convergence
+problem = skyroute.Problem.build(scenario, resolution=1.0)
+runs = [skyroute.plan(scenario, "aca", seed=k, problem=problem, termination=skyroute.Termination(max_iterations=8 if QUICK else 30))
+        for k in range(3)]
+plot_convergence({"aca": runs}, OUT / "ptr_convergence.png")
+display(Image(filename=str(OUT / "ptr_convergence.png")))
+b = convergence_bands(runs)
+assert np.all(np.diff(b["best_mean"]) <= 1e-12)  # the best so far never gets worse, on average either
+print(f"best after {len(b['iteration'])} iterations: {b['best_mean'][-1]:.4f} (spread {b['best_hi'][-1] - b['best_lo'][-1]:.4f})")
+"""),
 ]
 
 WEIGHT_SENSITIVITY = [
@@ -94,9 +122,14 @@ assert np.allclose(paper.as_weights().as_array(), skyroute.Weights.paper_default
 bad = load_judgments(EX / "judgments_inconsistent.toml")
 res = solve_ahp(bad.matrix, on_inconsistent="accept")
 fix = suggest_repair(bad.matrix)
-print(f"CR = {res.cr:.3f}; repair:", fix.changes, f"-> CR = {fix.cr:.4f}")
+for c in fix.changes:
+    print(f"revise {c.i}/{c.j}: {c.old:.3g} -> {c.new:g}")
+print(f"CR {res.cr:.3f} -> {fix.cr:.4f}")
 assert res.cr >= 0.1 and fix.cr < 0.1 and len(fix.changes) == 1
 """),
+    new_markdown_cell("On the command line, `skyroute weights examples/judgments_inconsistent.toml` stops with exit code 2 "
+                      "and prints this repair as lines to paste into the file; `--repair` writes "
+                      "`judgments_inconsistent.repaired.toml` and prints its weights."),
     new_markdown_cell("## A one-at-a-time and Dirichlet study on paper_2d (lattice optimum per variant)"),
     new_code_cell("""\
 from skyroute.weights.sensitivity import load_study, stability_intervals, monte_carlo_stats
@@ -118,6 +151,11 @@ plot_tornado(rows, OUT / "tornado.png", metric="length")
 display(Image(filename=str(OUT / "tornado.png")))
 plot_scatter(rows, OUT / "scatter.png")
 display(Image(filename=str(OUT / "scatter.png")))
+"""),
+    new_code_cell("""\
+from skyroute.viz.study import plot_routes
+plot_routes(rows, skyroute.load_scenario(EX / "paper_2d.toml"), OUT / "routes.png")
+display(Image(filename=str(OUT / "routes.png")))
 """),
 ]
 

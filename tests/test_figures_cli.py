@@ -11,7 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skyroute.cli_tools import DelayedStatus, ReportingTermination, judgment_text, repair_snippet, write_repaired
+from skyroute.cli_tools import (
+    DelayedStatus,
+    ReportingTermination,
+    judgment_text,
+    repair_snippet,
+    write_repaired,
+)
 from skyroute.weights.judgments import load_judgments, weights_from_file
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

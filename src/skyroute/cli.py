@@ -17,32 +17,10 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from .cli_tools import FlagsGroup
 from .errors import SkyrouteError
 
-
-def _flags_as_flags(params) -> None:
-    # typer 0.2x shows "<bool>" after on/off flags; a flag takes no value, so it gets no type column.
-    for p in params:
-        if getattr(p, "is_flag", False) and p.metavar is None:
-            p.metavar = ""
-
-
-class _Group(typer.core.TyperGroup):
-    """The command group; its commands' help shows flags without a value type."""
-
-    def get_params(self, ctx):
-        params = super().get_params(ctx)
-        _flags_as_flags(params)
-        return params
-
-    def get_command(self, ctx, name):
-        cmd = super().get_command(ctx, name)
-        if cmd is not None:
-            _flags_as_flags(cmd.get_params(ctx))
-        return cmd
-
-
-app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True,
+app = typer.Typer(cls=FlagsGroup, add_completion=False, no_args_is_help=True,
                   help="UAV path planning that plans, then refines.")
 out_console = Console()
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
@@ -163,7 +141,9 @@ def plan(
 
         plot_plan(result, out / "plan.png")
         if scenario.dim == 3 and len(result.waypoints):
-            _views_3d(scenario, out, plan=result.waypoints)
+            from .cli_tools import write_3d_views
+
+            write_3d_views(scenario, out, plan=result.waypoints)
     if not result:
         raise typer.Exit(EXIT_NO_PATH)
     if refine:
@@ -182,19 +162,11 @@ def plan(
 
             plot_trajectory(traj, result, out / "trajectory.png")
             if scenario.dim == 3:
-                _views_3d(scenario, out, plan=result.waypoints, trajectory=traj.waypoints)
+                from .cli_tools import write_3d_views
+
+                write_3d_views(scenario, out, plan=result.waypoints, trajectory=traj.waypoints)
         if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
             raise typer.Exit(EXIT_NO_PATH)
-
-
-def _views_3d(scenario, out: Path, *, plan, trajectory=None) -> None:
-    """The 3D result's side view (side.png) and interactive view (view3d.html)."""
-    from .viz.side import plot_side
-    from .viz.view3d import write_view
-
-    route = trajectory if trajectory is not None else plan
-    plot_side(scenario, route, out / "side.png")
-    write_view(scenario, out / "view3d.html", plan=plan, trajectory=trajectory)
 
 
 def _print_plan(result, path: Path) -> None:
@@ -227,7 +199,7 @@ def weights_cmd(
 ) -> None:
     """AHP weights from expert judgments: weights, lambda_max, CI, CR; stops (exit 2) on inconsistent
     judgments and shows the repair to paste, or applies it with --repair."""
-    from .cli_tools import repair_rows, repair_snippet, write_repaired
+    from .cli_tools import print_repair, write_repaired
     from .weights.judgments import weights_from_file
 
     report = weights_from_file(file, method=method, on_inconsistent="accept")
@@ -243,22 +215,7 @@ def weights_cmd(
         _print_weights(data, method)
     if usable:
         return
-    # Inconsistent and not accepted: no weights to use; the repair as a table and as lines to paste, the step.
-    err_console.print(f"error: {file}: judgments are inconsistent (lambda_max {report.lambda_max:.4f}, CI {report.ci:.4f}, "
-                      f"CR {report.cr:.3f} >= 0.1); no weights printed", markup=False)
-    if report.repair:
-        rows = repair_rows(report.repair)
-        group = any(r[0] for r in rows)
-        table = Table(title="suggested repair" + (f" (CR -> {report.repaired_cr:.3f})" if report.repaired_cr is not None else ""))
-        for col in ("expert", "judgment", "current", "suggested")[0 if group else 1:]:
-            table.add_column(col, justify="right" if col in ("current", "suggested") else "left")
-        for row in rows:
-            table.add_row(*(row if group else row[1:]))
-        err_console.print(table)
-        err_console.print("paste into the judgments file:", markup=False)
-        err_console.print(repair_snippet(report.repair), markup=False, highlight=False)
-    err_console.print(f"or apply it: skyroute weights {file} --repair   (or --accept-inconsistent to use the weights as they are)",
-                      markup=False)
+    print_repair(err_console, file, report)
     raise typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -344,6 +301,12 @@ def fly(
         from .viz.online import write_figures
 
         write_figures(flight, out)
+        flown = getattr(flight, "waypoints", None)
+        flown = flight.path if flown is None else flown
+        if scenario.dim == 3 and len(flown) > 1:
+            from .cli_tools import write_3d_views
+
+            write_3d_views(scenario, out, plan=flight.global_path, flown=flown, tracks_until=flight.flight_time_s)
     if animate:
         from .viz.online import animate as make_gif
 

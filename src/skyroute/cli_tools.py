@@ -9,7 +9,35 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
+from typer.core import TyperGroup
+
 from .core.plan import Termination
+
+# ---------------------------------------------------------------------------------------------
+# Help.
+
+
+def _flags_as_flags(params) -> None:
+    # typer 0.2x shows "<bool>" after on/off flags; a flag takes no value, so it gets no type column.
+    for p in params:
+        if getattr(p, "is_flag", False) and p.metavar is None:
+            p.metavar = ""
+
+
+class FlagsGroup(TyperGroup):
+    """The command group; its commands' help shows flags without a value type."""
+
+    def get_params(self, ctx):
+        params = super().get_params(ctx)
+        _flags_as_flags(params)
+        return params
+
+    def get_command(self, ctx, name):
+        cmd = super().get_command(ctx, name)
+        if cmd is not None:
+            _flags_as_flags(cmd.get_params(ctx))
+        return cmd
+
 
 # ---------------------------------------------------------------------------------------------
 # Progress.
@@ -151,3 +179,41 @@ def write_repaired(source: Path, report, out: Path | None = None) -> Path:
 def _toml_number(v: float):
     text = judgment_text(v)
     return text.strip('"') if text.startswith('"') else (int(text) if text.isdigit() else float(text))
+
+
+def print_repair(console, file, report) -> None:
+    """Print why inconsistent judgments stop, the suggested repair as a table and as lines to paste, and
+    the command that applies it."""
+    from rich.table import Table
+
+    console.print(f"error: {file}: judgments are inconsistent (lambda_max {report.lambda_max:.4f}, CI {report.ci:.4f}, "
+                      f"CR {report.cr:.3f} >= 0.1); no weights printed", markup=False)
+    if report.repair:
+        rows = repair_rows(report.repair)
+        group = any(r[0] for r in rows)
+        table = Table(title="suggested repair" + (f" (CR -> {report.repaired_cr:.3f})" if report.repaired_cr is not None else ""))
+        for col in ("expert", "judgment", "current", "suggested")[0 if group else 1:]:
+            table.add_column(col, justify="right" if col in ("current", "suggested") else "left")
+        for row in rows:
+            table.add_row(*(row if group else row[1:]))
+        console.print(table)
+        console.print("paste into the judgments file:", markup=False)
+        console.print(repair_snippet(report.repair), markup=False, highlight=False)
+    console.print(f"or apply it: skyroute weights {file} --repair   (or --accept-inconsistent to use the weights as they are)",
+                      markup=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# 3D results.
+
+
+def write_3d_views(scenario, out: Path, *, plan, trajectory=None, flown=None, tracks_until=None) -> None:
+    """A 3D result's side view (``side.png``, of the trajectory, else the flown path, else the plan) and
+    interactive view (``view3d.html``)."""
+    from .viz.side import plot_side
+    from .viz.view3d import write_view
+
+    route = next(w for w in (trajectory, flown, plan) if w is not None)
+    what = "trajectory" if trajectory is not None else ("flown route" if flown is not None else "plan")
+    plot_side(scenario, route, Path(out) / "side.png", title=f"{scenario.name}: {what}, side view")
+    write_view(scenario, Path(out) / "view3d.html", plan=plan, trajectory=trajectory, flown=flown, tracks_until=tracks_until)

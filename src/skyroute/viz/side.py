@@ -10,7 +10,20 @@ import numpy as np
 
 from ..core.geometry import arc_length
 from .ground import along_path
-from .style import BAND, FONT_SMALL, FONT_TITLE, LIMIT, NO_FLY, OBSTACLE, PLAN, TERRAIN, TRAJECTORY, legend, new_figure, save
+from .style import (
+    BAND,
+    FONT_SMALL,
+    FONT_TITLE,
+    LIMIT,
+    NO_FLY,
+    OBSTACLE,
+    PLAN,
+    TERRAIN,
+    TRAJECTORY,
+    legend,
+    new_figure,
+    save,
+)
 
 
 @dataclass(frozen=True)

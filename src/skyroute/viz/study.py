@@ -10,7 +10,7 @@ import numpy as np
 from ..core.terms import TERMS
 from ..weights.sensitivity import SUCCESS, decode_path, tornado_data
 from .style import FONT_SMALL, FONT_TITLE, legend, series
-from .world import draw_world, new_figure, plt, save, spread_labels
+from .world import draw_world, new_figure, save, spread_labels
 
 
 def plot_tornado(

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.collision import circle_polygon, extrude_polygon
 from .ground import ground_grid
-from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, THREAT, TRACK, TRAJECTORY, series
+from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, THREAT, TRACK, TRAJECTORY
 
 _RING = 48  # facets of a round solid's circle: smooth on screen, small in the file
 

@@ -109,7 +109,7 @@ def draw_world(ax, scenario, *, labels: bool = True) -> list:
                 if shape.type == "annulus":  # the hole is white: put the tag on the ring itself
                     at = np.asarray(shape.center) + [0.0, 0.5 * (shape.r_inner + shape.r_outer)]
                 texts.append(tag(ax, at[0], at[1], _shape_label(shape, dim, zlim), composite(colour, alpha)))
-    for i, th in enumerate(scenario.threats):
+    for th in scenario.threats:
         ax.add_patch(CirclePatch(th.position[:2], th.radius, fc=THREAT, alpha=0.22, ec=THREAT, ls="--", zorder=1.5))
         ax.plot(*th.position[:2], marker="^", color=THREAT, ms=6, mec="k", mew=0.5, ls="none", zorder=3)
         if labels:
