@@ -16,15 +16,17 @@ from skyroute.io import scenario_from_dict
 D = 10 * math.sqrt(2)  # start-goal distance of the 2D test worlds
 
 
+# The hand-computed values below are of the seven terms without the boundary fence (margin 0); the fence
+# has its own tests in test_fence_boundary.py.
 def scenario(**extra):
-    data = {"bounds": {"min": [0, 0], "max": [10, 10]}, "start": {"position": [0, 0]}, "goal": {"position": [10, 10]}}
+    data = {"bounds": {"min": [0, 0], "max": [10, 10], "margin": 0.0}, "start": {"position": [0, 0]}, "goal": {"position": [10, 10]}}
     data.update(extra)
     return scenario_from_dict(data)
 
 
 def scenario3(**extra):
     data = {
-        "bounds": {"min": [0, 0, 0], "max": [100, 100, 500]},
+        "bounds": {"min": [0, 0, 0], "max": [100, 100, 500], "margin": 0.0},
         "start": {"position": [0, 0, 200]},
         "goal": {"position": [100, 0, 200]},
         "vehicle": {"max_climb_deg": 45, "max_dive_deg": 30, "altitude": {"min": 50, "max": 400, "cruise": 200}},

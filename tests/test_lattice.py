@@ -22,10 +22,11 @@ from skyroute.io import scenario_from_dict
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def world(lo, hi, start, goal, obstacles=(), no_fly=(), **extra):
-    """A scenario; ``goal`` is a position or a goal table."""
+def world(lo, hi, start, goal, obstacles=(), no_fly=(), margin=None, **extra):
+    """A scenario; ``goal`` is a position or a goal table; ``margin`` the boundary fence's (default: none given)."""
     goal = goal if isinstance(goal, dict) else {"position": list(goal)}
-    data = {"bounds": {"min": list(lo), "max": list(hi)}, "start": {"position": list(start)}, "goal": goal,
+    bounds = {"min": list(lo), "max": list(hi)} if margin is None else {"min": list(lo), "max": list(hi), "margin": margin}
+    data = {"bounds": bounds, "start": {"position": list(start)}, "goal": goal,
             "obstacles": list(obstacles), "no_fly": list(no_fly), **extra}
     return scenario_from_dict(data)
 
@@ -195,10 +196,12 @@ def _tiny_world(attack=None, max_turn=180.0):
     goal = {"position": [3, 3]}
     if attack is not None:
         goal.update(attack_course_deg=attack, attack_tolerance_deg=5)
+    # margin 0: with the boundary fence every path of this 3 x 3 world saturates a term, and the clipped
+    # comparison below needs an unsaturated optimum (test_fence_boundary brute-forces the fenced search).
     return world([0, 0], [3, 3], [0, 0], goal, vehicle={"max_turn_deg": max_turn},
                  obstacles=[{"type": "circle", "center": [1, 2], "radius": 0.5}],
                  no_fly=[{"type": "box", "min": [1.6, 0.4], "max": [2.4, 0.8]}],
-                 threats=[{"kind": "radar", "position": [2, 2.5], "radius": 1.5, "intensity": 1.0}])
+                 threats=[{"kind": "radar", "position": [2, 2.5], "radius": 1.5, "intensity": 1.0}], margin=0.0)
 
 
 @pytest.mark.parametrize("seed, attack", [(0, None), (1, None), (2, 90.0), (3, 200.0), (4, 45.0)])

@@ -9,7 +9,9 @@ length     sum l_i (m)                                                          
 turn       sum theta_i, horizontal heading change at interior nodes (rad)        [0, 2 pi]
 altitude   sum l_i * mean_m |h - cruise| (3D only; m^2)                           [0, d_sg (h_max - cruise)]
 threat     sum l_i * mean_m sum_k I_k max(0, R_k / d - 1)                        [0, d_sg max_k I_k]
-obstacle   sum l_i * mean_m ramp(clearance): 1 at contact, 0 at ``influence``    [0, d_sg]
+obstacle   sum l_i * mean_m max(ramp(clearance), fence): ramp 1 at contact,       [0, d_sg]
+           0 at ``influence``; fence the same ramp of the side-wall clearance,
+           0 at ``boundary_margin``
 no_fly     the same against no-fly zones                                         [0, d_sg]
 attack     deviation of the final course from ``attack_course_deg`` (rad)        trapezoid: 0 in tolerance, 1 at 90 deg
 =========  ====================================================================  ==============================
@@ -18,6 +20,14 @@ attack     deviation of the final course from ``attack_course_deg`` (rad)       
 with ``h`` the sample spacing. Every term but ``turn`` and ``attack`` is therefore a sum of per-segment
 values that depend only on the segment's endpoints, which is what lets ``LatticeSearch`` be exact and the
 colony score ants incrementally from precomputed edge values.
+
+The boundary fence: an operator rejects a route flown along the geofence, so the side walls of the
+bounds (x and y) weigh like an obstacle in the obstacle term (the ramp of the clearance to the nearest
+hazard, walls included). The floor and ceiling are not fenced: the altitude band and the cruise term
+already govern height. The fence is a cost, never a violation (the lattice and the NLP keep paths inside
+the box as hard bounds), and its ramp is clipped to [0, 1], so a start or goal on the map edge stays
+feasible and pays the same bounded toll for every way out: plans leave the edge by the shortest way
+and keep off it elsewhere.
 
 Hard-constraint violations are reported separately and never folded into the normalised terms; discrete
 planners minimise ``total + penalty_weight * sum(violations)``.
@@ -119,6 +129,9 @@ class CostModel:
     normalizer : Normalizer, default ``Normalizer.for_scenario(scenario)``
     influence : float, m
         Clearance at which the obstacle and no-fly ramps reach 0; default 10% of the smaller horizontal extent.
+    boundary_margin : float, m
+        Side-wall clearance at which the boundary fence reaches 0; default the scenario's
+        ``bounds.margin``, else ``influence``. 0 turns the fence off.
     sample_spacing : float, m
         Spacing ``h`` of the per-segment samples; default from the smallest world feature.
     penalty_weight : float
@@ -137,6 +150,7 @@ class CostModel:
     sample_spacing: float = None  # type: ignore[assignment]
     penalty_weight: float = PENALTY_WEIGHT
     turn_limit_deg: float = None  # type: ignore[assignment]
+    boundary_margin: float = None  # type: ignore[assignment]
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -160,6 +174,11 @@ class CostModel:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ScenarioError(f"must be a positive finite number, got {v!r}", field=f"CostModel.{name}")
+        if self.boundary_margin is None:
+            object.__setattr__(self, "boundary_margin", s.bounds.margin if s.bounds.margin is not None else self.influence)
+        v = self.boundary_margin
+        if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            raise ScenarioError(f"must be a finite number >= 0 (0: no fence), got {v!r}", field="CostModel.boundary_margin")
 
     def with_weights(self, weights: Weights) -> CostModel:
         """The same model (same normaliser and sampling) under other weights."""
@@ -201,7 +220,7 @@ class CostModel:
         c_nf = s.no_fly_sdf(cpts, cap) - r
         n_s = len(pts)
         inf = self.influence
-        ramp_o = np.clip(1.0 - c_obs[:n_s] / inf, 0.0, 1.0)
+        ramp_o = np.maximum(np.clip(1.0 - c_obs[:n_s] / inf, 0.0, 1.0), self.boundary_ramp(pts))
         ramp_n = np.clip(1.0 - c_nf[:n_s] / inf, 0.0, 1.0)
         per = [ramp_o, ramp_n]
         cols = [4, 5]
@@ -227,6 +246,18 @@ class CostModel:
                 np.maximum.at(ex, seg_all, self._altitude_excursion(cpts))
                 viol[:, 4] = ex
         return raw, viol
+
+    def boundary_ramp(self, pts: np.ndarray) -> np.ndarray:
+        """The boundary fence at points (n, dim): ``clip(1 - (d - r) / boundary_margin, 0, 1)``, (n,).
+
+        ``d`` is the horizontal distance to the nearest side wall, ``r`` the vehicle radius; 0 everywhere
+        when ``boundary_margin`` is 0.
+        """
+        pts = np.atleast_2d(np.asarray(pts, float))
+        if self.boundary_margin <= 0:
+            return np.zeros(len(pts))
+        c = self.scenario.boundary_distance(pts) - self.scenario.vehicle.radius
+        return np.clip(1.0 - c / self.boundary_margin, 0.0, 1.0)
 
     def _altitude_excursion(self, pts: np.ndarray) -> np.ndarray:
         """Height above ground outside the altitude band, as a fraction of the band's width (3D, band set)."""

@@ -21,10 +21,17 @@ Vec = tuple[FiniteFloat, ...]
 
 
 class Bounds(_Model):
-    """The flyable box (m); its number of coordinates (2 or 3) fixes the world's dimension."""
+    """The flyable box (m); its number of coordinates (2 or 3) fixes the world's dimension.
+
+    ``margin`` (m) is the influence distance of the boundary fence: the cost model charges the side walls
+    of the box (x and y; the floor and ceiling are left to the altitude band) the same clearance ramp as
+    an obstacle, 1 at the wall and 0 at ``margin`` inside. Default (None): the obstacle influence
+    distance of the cost model; 0 turns the fence off.
+    """
 
     min: Vec = Field(min_length=2, max_length=3)
     max: Vec = Field(min_length=2, max_length=3)
+    margin: NonNegFloat | None = None
 
     @model_validator(mode="after")
     def _check(self):
@@ -386,6 +393,16 @@ class Scenario(_Model):
     def clearance(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
         """Distance (m) from the vehicle's surface to anything it must not touch (obstacles and no-fly zones)."""
         return np.minimum(self.obstacle_sdf(points, cap), self.no_fly_sdf(points, cap)) - self.vehicle.radius
+
+    def boundary_distance(self, points: np.ndarray) -> np.ndarray:
+        """Horizontal distance (m) from each point (n, dim) to the nearest side wall of the bounds, (n,).
+
+        Positive inside, negative outside (the distance to the x-y rectangle's edges, not to the floor or
+        ceiling: those belong to the altitude band).
+        """
+        p = np.asarray(points, float).reshape(-1, self.dim)[:, :2]
+        lo, hi = self.bounds.lo[:2], self.bounds.hi[:2]
+        return np.minimum(p - lo, hi - p).min(axis=1)
 
     def altitude_agl(self, points: np.ndarray) -> np.ndarray:
         """Altitude (m) above ground (terrain) or above z = 0, for 3D points."""

@@ -452,13 +452,14 @@ def _window_try(ms: Mission, q: np.ndarray, u: np.ndarray, t: float, s_c: float,
     known = ms.knowledge.planning_world(t, 3.0 * gap / ms.speed, ms.radius + margin, extra={
         "start": Start(position=tuple(float(x) for x in q), course_deg=course_deg(u)), "goal": goal})
     lo, hi = window_box(known, q, g, max(0.5 * gap, 4.0 * ms.margin, 8.0 * ms.step), zones)
-    sub = derive(known, name=f"{s.name}-window-{number}-{c}", bounds=Bounds(min=tuple(lo.tolist()), max=tuple(hi.tolist())))
+    # margin 0: a window's edges are not the geofence, so they carry no boundary fence.
+    sub = derive(known, name=f"{s.name}-window-{number}-{c}", bounds=Bounds(min=tuple(lo.tolist()), max=tuple(hi.tolist()), margin=0.0))
     res = ms.window_resolution or window_resolution(sub)
     # Put the rejoin point on a lattice point: the colony does not reach a goal joined to the lattice by a
     # segment (LatticeSearch does), so the window's origin is shifted down to a multiple of res below g.
     lo2 = g - res * np.ceil((g - lo) / res - 1e-9)
     if np.all(lo2 >= s.bounds.lo - 1e-9):
-        sub = derive(sub, bounds=Bounds(min=tuple(np.maximum(lo2, s.bounds.lo).tolist()), max=tuple(hi.tolist())))
+        sub = derive(sub, bounds=Bounds(min=tuple(np.maximum(lo2, s.bounds.lo).tolist()), max=tuple(hi.tolist()), margin=0.0))
     try:
         problem = Problem.build(sub, resolution=res, cost=window_cost(ms, sub))
     except SkyrouteError as exc:

@@ -131,6 +131,7 @@ class Setup:
             p[lay[name]] = (math.sin(c), math.cos(c))
         p[lay["attack_cos"]] = math.cos(math.radians(s.goal.attack_tolerance_deg)) if s.goal.attack_course_deg is not None else -2.0
         p[lay["margin"]], p[lay["influence"]] = self.margin, cost.influence
+        p[lay["fence"]] = self.fence()
         th = np.zeros((key.threats, dim + 2))
         th[:, :dim] = self.origin
         th[:, dim] = 1.0
@@ -151,6 +152,14 @@ class Setup:
         p[lay["hills"]] = hills.ravel()
         p[lay["planes"]] = self.empty_planes(model).ravel()
         return p
+
+    def fence(self) -> np.ndarray:
+        """The model's boundary-fence parameters: side walls offset inwards by the vehicle radius (m),
+        the cost model's ``boundary_margin`` (m) and 1 (0 when the fence is off)."""
+        s, bm = self.scenario, self.cost.boundary_margin
+        r = s.vehicle.radius
+        lo, hi = s.bounds.lo[:2] + r, s.bounds.hi[:2] - r
+        return np.r_[lo, hi, (bm, 1.0) if bm > 0 else (1.0, 0.0)]
 
     def empty_planes(self, model: RefineNLP) -> np.ndarray:
         """(N-1, slots, dim+1) inactive planes: ``0 . P >= -S`` holds everywhere."""

@@ -18,7 +18,15 @@ Objective (CostModel's weighted terms, smooth where it is not)::
 
 ``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
 ``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
-the clearance to its piece, so the ramp is never under-charged). The spacing regulariser picks one of
+the clearance to its piece, so the ramp is never under-charged). ``f_obs`` also holds the boundary fence:
+per side wall ``w`` of the bounds, the smooth clip ``softplus(x_w) - softplus(x_w - 1)`` of
+``x_w = 1 - c_w / boundary_margin`` (``c_w`` the clearance to the wall beyond the vehicle radius). Like
+CostModel, which takes the larger of the obstacle ramp and the nearest wall's, the walls and the obstacle
+ramp are combined by a smooth max, ``smax(a, b) = a + b - ab / (a + b + 1 / beta)``: exact where either is
+0 (so the fence costs nothing away from the walls, and the ramp is unchanged away from them), never below
+``max(a, b)``, and at most ``min(a, b) / 2`` above it. A plain sum would make every point of a gap between a
+wall and an obstacle cost the same (the two linear ramps add up to a constant), so nothing would keep the
+path in the middle of the gap. The spacing regulariser picks one of
 the equal-cost placements of waypoints along straight runs.
 
 Constraints, each in the units a verifier reads:
@@ -195,6 +203,7 @@ class RefineNLP:
         planes = p("planes", m * K * (dim + 1))
         ramp_w = p("ramp_weights", m * K * 2)
         margin, influence = p("margin", 1), p("influence", 1)
+        fence = p("fence", 6)  # [x_lo, y_lo, x_hi, y_hi] of the walls offset by the radius, margin, on (1/0)
         threats = p("threats", key.threats * (dim + 2))
         cruise, base = p("cruise", 1), p("terrain_base", 1)
         hills = p("hills", key.hills * 4)
@@ -211,7 +220,7 @@ class RefineNLP:
         h2 = Hx**2 + Hy**2
         hn = ca.sqrt(h2 + _EPS)
         l_seg = S * ca.sqrt(ca.sum1(U**2) + _EPS)  # metres
-        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills)
+        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills, fence)
         seg = seg_fn.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(planes, K * (dim + 1), m),
                                       ca.reshape(ramp_w, 2 * K, m), common)
         cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
@@ -305,17 +314,19 @@ def _terrain_function(ca, key: ModelKey):
 def _segment_function(ca, key: ModelKey):
     """One segment a-b (m): its cost integral, plane rows (start, end) and altitude rows at the samples.
 
-    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills]``.
+    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills, fence]``.
     """
     dim, K, ns = key.dim, key.slots, key.samples
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
-    common = ca.SX.sym("common", 9 + key.threats * (dim + 2) + 4 * key.hills)
+    n_thr = key.threats * (dim + 2)
+    common = ca.SX.sym("common", 9 + n_thr + 4 * key.hills + 6)
     S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(8))
     threats = common[9 : 9 + key.threats * (dim + 2)]
     terrain = _terrain_function(ca, key)
-    tprm = ca.vertcat(common[8], common[9 + key.threats * (dim + 2) :])
+    tprm = ca.vertcat(common[8], common[9 + n_thr : 9 + n_thr + 4 * key.hills])
+    fence = common[9 + n_thr + 4 * key.hills :]
     u = b - a
     length = ca.sqrt(ca.sumsqr(u) + _EPS * S**2)
     ts = [k / (ns + 1) for k in range(ns + 2)]
@@ -324,11 +335,12 @@ def _segment_function(ca, key: ModelKey):
     alt_rows = []
     for t, wt in zip(ts, wts, strict=True):
         q = a + t * u
-        f = 0
+        ramp_o = ramp_n = 0
         for k in range(min(K, RAMP_SLOTS)):
             nrm, beta = pl[k * (dim + 1) : k * (dim + 1) + dim], pl[k * (dim + 1) + dim]
             r = _softplus(ca, 1.0 - (ca.dot(nrm, q) - beta + margin) / influence)
-            f = f + c_obs * rw[2 * k] * r + c_nf * rw[2 * k + 1] * r
+            ramp_o, ramp_n = ramp_o + rw[2 * k] * r, ramp_n + rw[2 * k + 1] * r
+        f = c_obs * _smax(ramp_o, _fence(ca, q, fence)) + c_nf * ramp_n
         for k in range(key.threats):
             c = threats[k * (dim + 2) : k * (dim + 2) + dim]
             R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
@@ -347,6 +359,22 @@ def _segment_function(ca, key: ModelKey):
     if alt_rows:
         outs.append(ca.vertcat(*alt_rows))
     return ca.Function("segment", [a, b, pl, rw, common], outs)
+
+
+def _smax(a, b):
+    """Smooth max of two ramps (>= 0): exact where either is 0, between max(a, b) and max + min / 2."""
+    return a + b - a * b / (a + b + 1.0 / _BETA)
+
+
+def _fence(ca, q, fence):
+    """The boundary fence at ``q`` (m): the smooth max over the side walls of the smooth clip to [0, 1] of
+    each wall's ramp; 0 when off."""
+    walls = (q[0] - fence[0], fence[2] - q[0], q[1] - fence[1], fence[3] - q[1])
+    total = 0
+    for c in walls:
+        x = 1.0 - c / fence[4]
+        total = _smax(total, _softplus(ca, x) - _softplus(ca, x - 1.0))
+    return fence[5] * total
 
 
 def is_cached(key: ModelKey) -> bool:
