@@ -252,8 +252,8 @@ def test_refinement_keeps_off_a_wall_between_endpoints_on_it():
     w = np.asarray(traj.waypoints)
     assert share_near_boundary(fenced, plan.waypoints) < 0.5
     assert share_near_boundary(fenced, w) < 0.25
-    straight = CostModel(fenced).evaluate(np.array([[2.0, 0.0], [28.0, 0.0]]))
-    assert traj.cost.objective < straight.objective
+    cost = CostModel(fenced)
+    assert cost.evaluate(w).objective < cost.evaluate(np.array([[2.0, 0.0], [28.0, 0.0]])).objective
 
 
 # ---- paper_2d: the quick-start target -----------------------------------------------------------

@@ -154,12 +154,11 @@ class Setup:
         return p
 
     def fence(self) -> np.ndarray:
-        """The model's boundary-fence parameters: side walls offset inwards by the vehicle radius (m),
-        the cost model's ``boundary_margin`` (m) and 1 (0 when the fence is off)."""
+        """The model's boundary-fence parameters: centre (m) and half-widths (m) of the side walls offset
+        inwards by the vehicle radius, the cost model's ``boundary_margin`` (m) and 1 (0 when it is off)."""
         s, bm = self.scenario, self.cost.boundary_margin
-        r = s.vehicle.radius
-        lo, hi = s.bounds.lo[:2] + r, s.bounds.hi[:2] - r
-        return np.r_[lo, hi, (bm, 1.0) if bm > 0 else (1.0, 0.0)]
+        lo, hi = s.bounds.lo[:2], s.bounds.hi[:2]
+        return np.r_[0.5 * (lo + hi), 0.5 * (hi - lo) - s.vehicle.radius, (bm, 1.0) if bm > 0 else (1.0, 0.0)]
 
     def empty_planes(self, model: RefineNLP) -> np.ndarray:
         """(N-1, slots, dim+1) inactive planes: ``0 . P >= -S`` holds everywhere."""

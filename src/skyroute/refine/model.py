@@ -19,8 +19,8 @@ Objective (CostModel's weighted terms, smooth where it is not)::
 ``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
 ``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
 the clearance to its piece, so the ramp is never under-charged). ``f_obs`` also holds the boundary fence:
-per side wall ``w`` of the bounds, the smooth clip ``softplus(x_w) - softplus(x_w - 1)`` of
-``x_w = 1 - c_w / boundary_margin`` (``c_w`` the clearance to the wall beyond the vehicle radius). Like
+``softplus(1 - c_w / boundary_margin)`` for the nearer wall in x and the nearer in y (``c_w`` the clearance
+to the wall beyond the vehicle radius; one ramp per axis, not four, keeps the objective's evaluation cheap). Like
 CostModel, which takes the larger of the obstacle ramp and the nearest wall's, the walls and the obstacle
 ramp are combined by a smooth max, ``smax(a, b) = a + b - ab / (a + b + 1 / beta)``: exact where either is
 0 (so the fence costs nothing away from the walls, and the ramp is unchanged away from them), never below
@@ -203,7 +203,7 @@ class RefineNLP:
         planes = p("planes", m * K * (dim + 1))
         ramp_w = p("ramp_weights", m * K * 2)
         margin, influence = p("margin", 1), p("influence", 1)
-        fence = p("fence", 6)  # [x_lo, y_lo, x_hi, y_hi] of the walls offset by the radius, margin, on (1/0)
+        fence = p("fence", 6)  # centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
         threats = p("threats", key.threats * (dim + 2))
         cruise, base = p("cruise", 1), p("terrain_base", 1)
         hills = p("hills", key.hills * 4)
@@ -367,14 +367,13 @@ def _smax(a, b):
 
 
 def _fence(ca, q, fence):
-    """The boundary fence at ``q`` (m): the smooth max over the side walls of the smooth clip to [0, 1] of
-    each wall's ramp; 0 when off."""
-    walls = (q[0] - fence[0], fence[2] - q[0], q[1] - fence[1], fence[3] - q[1])
-    total = 0
-    for c in walls:
-        x = 1.0 - c / fence[4]
-        total = _smax(total, _softplus(ca, x) - _softplus(ca, x - 1.0))
-    return fence[5] * total
+    """The boundary fence at ``q`` (m): the smooth max of the ramps of the nearer x wall and the nearer y
+    wall (clearance ``half-width - |q - centre|``, the absolute value smoothed); 0 when off."""
+    ramps = []
+    for j in range(2):
+        c = fence[2 + j] - ca.sqrt((q[j] - fence[j]) ** 2 + (1e-6 * fence[2 + j]) ** 2)
+        ramps.append(_softplus(ca, 1.0 - c / fence[4]))
+    return fence[5] * _smax(ramps[0], ramps[1])
 
 
 def is_cached(key: ModelKey) -> bool:
