@@ -136,6 +136,7 @@ class Setup:
             p[lay[name]] = (math.sin(c), math.cos(c))
         p[lay["attack_cos"]] = math.cos(math.radians(s.goal.attack_tolerance_deg)) if s.goal.attack_course_deg is not None else -2.0
         p[lay["margin"]], p[lay["influence"]] = self.margin, cost.influence
+        p[lay["fence"]] = self.fence()
         th = np.zeros((key.threats, dim + 2))
         th[:, :dim] = self.origin
         th[:, dim] = 1.0
@@ -210,6 +211,13 @@ class Setup:
             clearance = np.maximum(clearance, veh.radius * np.sqrt(1.0 + slope**2))
         ceiling = h_min + band.max if band is not None else np.full(len(lo), s.bounds.hi[2] + self.scale)
         return h_max + clearance + self.margin, ceiling
+
+    def fence(self) -> np.ndarray:
+        """The model's boundary-fence parameters: centre (m) and half-widths (m) of the side walls offset
+        inwards by the vehicle radius, the cost model's ``boundary_margin`` (m) and 1 (0 when it is off)."""
+        s, bm = self.scenario, self.cost.boundary_margin
+        lo, hi = s.bounds.lo[:2], s.bounds.hi[:2]
+        return np.r_[0.5 * (lo + hi), 0.5 * (hi - lo) - s.vehicle.radius, (bm, 1.0) if bm > 0 else (1.0, 0.0)]
 
     def empty_planes(self, model: RefineNLP) -> np.ndarray:
         """(N-1, slots, dim+1) inactive planes: ``0 . P >= -S`` holds everywhere."""
