@@ -205,6 +205,6 @@ def test_box_height_range_brackets_the_ground():
 
 def test_profile_samples_the_ground_at_its_cells():
     s = skyroute.load_scenario(EXAMPLES / "narrow_peaks.toml")
-    along, h = ground.profile(s.terrain, np.array([s.start_point, s.goal_point]))
+    along, _, h = ground.profile(s.terrain, np.array([s.start_point, s.goal_point]))
     assert np.max(np.diff(along)) <= 0.5 * ground.cell_size(s.terrain) + 1e-9
     assert h.max() == pytest.approx(s.terrain.height(np.array([[1000.0, 750.0]]))[0], abs=1e-6)

@@ -142,10 +142,17 @@ def to_csv(waypoints, origin: Origin | None, *, times=None, altitude_m: float = 
     return buf.getvalue()
 
 
-def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0) -> dict:
-    """GeoJSON FeatureCollection: the route as a LineString [lon, lat, alt AMSL], no-fly zones as Polygons."""
+def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0, times=None) -> dict:
+    """GeoJSON FeatureCollection: the route as a LineString [lon, lat, alt AMSL], no-fly zones as Polygons.
+
+    With ``times`` (s per waypoint) the route's properties carry ``times_s`` and ``flight_time_s``.
+    """
     geo = enu_to_geodetic(_lift(waypoints, altitude_m), origin)
-    features = [{"type": "Feature", "properties": {"kind": "route"},
+    route = {"kind": "route"}
+    if times is not None:
+        route["times_s"] = [float(t) for t in times]
+        route["flight_time_s"] = float(times[-1])
+    features = [{"type": "Feature", "properties": route,
                  "geometry": {"type": "LineString", "coordinates": [[float(g[1]), float(g[0]), float(g[2])] for g in geo]}}]
     for shape in getattr(scenario, "no_fly", ()):
         ring = outline_xy(shape)
@@ -188,7 +195,8 @@ def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, sc
         path.write_text(to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m))
     elif fmt == "geojson":
         path = out or stem.with_suffix(".geojson")
-        path.write_text(json.dumps(to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m), indent=2))
+        doc = to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m, times=data.get("times"))
+        path.write_text(json.dumps(doc, indent=2))
     else:
         raise ScenarioError(f"unknown format {fmt!r}; use qgc, csv or geojson", field="format")
     return path

@@ -379,9 +379,9 @@ def box_slope(terrain: Terrain, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return out
 
 
-def profile(terrain: Terrain, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ground height (m) under ``path`` (N, >=2) at every grid-line crossing and every :func:`cell_size`:
-    returns ``(distance along the path (m, horizontal and vertical), height)``."""
+def profile(terrain: Terrain, path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ground under ``path`` (N, >=2) at every grid-line crossing and every half :func:`cell_size`:
+    returns ``(distance along the path (m), points on the path (M, dim), ground height (m) below them)``."""
     p = np.asarray(path, float)
     seg = np.diff(p, axis=0)
     ls = np.linalg.norm(seg, axis=1)
@@ -401,4 +401,4 @@ def profile(terrain: Terrain, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         along.append(s0 + t * ls[k])
         s0 += ls[k]
     q = np.vstack(pts)
-    return np.concatenate(along), terrain.height(q)
+    return np.concatenate(along), q, terrain.height(q)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import ground
 from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
 from .world import draw_world, new_figure, save
@@ -48,18 +49,22 @@ def plot_trajectory(trajectory, plan=None, path=None):
 
     if three_d:
         ax = axes[0][2]
-        s_along = arc_length(w)
-        ax.plot(s_along, scenario.altitude_agl(w), "-", color="tab:blue", label="refined (AGL)")
+        terrain = scenario.terrain
+        if terrain is not None:  # the ground at its own cells, not just under the waypoints
+            s_along, points, ground_h = ground.profile(terrain, w)
+        else:
+            s_along, points = arc_length(w), w
+        ax.plot(s_along, scenario.altitude_agl(points), "-", color="tab:blue", label="refined (AGL)")
         if plan is not None and len(plan.waypoints):
             pw = plan.waypoints
-            ps = arc_length(pw)
-            ax.plot(ps, scenario.altitude_agl(pw), "--", color="0.45", label="plan (AGL)")
+            ps, pp = ground.profile(terrain, pw)[:2] if terrain is not None else (arc_length(pw), pw)
+            ax.plot(ps, scenario.altitude_agl(pp), "--", color="0.45", label="plan (AGL)")
         band = veh.altitude
         if band is not None:
             ax.axhspan(band.min, band.max, color="tab:green", alpha=0.08, label="altitude band")
             ax.axhline(band.cruise, color="tab:green", ls=":", label=f"cruise {band.cruise:g} m")
-        if scenario.terrain is not None:
-            ax.plot(s_along, scenario.terrain.height(w), color="tab:brown", label="terrain height")
+        if terrain is not None:
+            ax.plot(s_along, ground_h, color="tab:brown", label="terrain height under the path")
         ax.set_xlabel("distance along path (m)")
         ax.set_ylabel("altitude (m)")
         ax.set_title("altitude profile")
