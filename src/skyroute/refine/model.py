@@ -25,7 +25,7 @@ Constraints, each in the units a verifier reads:
 
 * turn: ``-tau_i <= theta_i <= tau_i`` with ``0 <= tau_i <= max_turn`` (a variable bound, in radians);
 * segment length: ``|h_i| >= l_min`` (keeps headings defined and, with ``l_min >= 2 R sin(max_turn / 2)``,
-  the turn radius above ``min_turn_radius``), ``|u_i| <= l_max``;
+  the turn radius above the vehicle's ``turn_radius_limit``), ``|u_i| <= l_max``;
 * start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:
   ``e_a . h / |h| >= cos(tol)`` (or the equality form for a tolerance below 0.2 deg);
 * climb and dive: ``-dive <= atan2(dz_i, |h_i|) <= climb`` (radians, 3D);

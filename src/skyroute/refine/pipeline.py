@@ -285,7 +285,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     plan : Plan
         A plan with a path and its ``problem`` (any planner: lattice, aco, aca).
     n_waypoints : int, optional
-        N; default 40 in 2D, 60 in 3D, fewer when ``min_turn_radius`` forces a longer spacing.
+        N; default 40 in 2D, 60 in 3D, fewer when the vehicle's turn radius limit forces a longer spacing.
     stages : tuple of str
         Ordered subset of ``("resample", "smooth", "nlp")`` starting with ``"resample"``.
     ipopt_options : dict, optional
