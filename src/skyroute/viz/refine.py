@@ -40,7 +40,9 @@ def plot_trajectory(trajectory, plan=None, path=None):
     if three_d:
         climb = climb_angles_deg(w)
         ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")
-        ax.axhline(veh.max_climb_deg, color="tab:green", ls=":", label=f"max_climb_deg {veh.max_climb_deg:g}")
+        climb_label = (f"max_climb_deg {veh.max_climb_deg:g}" if veh.climb_limit_deg == veh.max_climb_deg
+                       else f"climb-rate limit {veh.climb_limit_deg:.1f}")
+        ax.axhline(veh.climb_limit_deg, color="tab:green", ls=":", label=climb_label)
         ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
     ax.set_xlabel("waypoint")
     ax.set_ylabel("angle (deg)")
