@@ -208,3 +208,30 @@ def test_profile_samples_the_ground_at_its_cells():
     along, _, h = ground.profile(s.terrain, np.array([s.start_point, s.goal_point]))
     assert np.max(np.diff(along)) <= 0.5 * ground.cell_size(s.terrain) + 1e-9
     assert h.max() == pytest.approx(s.terrain.height(np.array([[1000.0, 750.0]]))[0], abs=1e-6)
+
+
+def test_no_false_ok_on_the_narrow_peak_world():
+    """120 random two-leg flights over the narrow-peak world, judged by verify and by brute force:
+    whenever the dense check finds the path below the floor (or under ground), verify rejects it."""
+    s = skyroute.load_scenario(EXAMPLES / "narrow_peaks.toml")
+    world = CollisionWorld(s)
+    rng = np.random.default_rng(0)
+    floor = s.vehicle.altitude.min
+    t = np.linspace(0, 1, 8001)[:, None]
+    rejected = 0
+    for _ in range(120):
+        # the middle waypoint near a peak or pit, at a height around the floor over it
+        c = np.array([[1000.0, 750.0], [640.0, 700.0], [1380.0, 820.0], [820.0, 790.0], [1200.0, 710.0]])[rng.integers(5)]
+        mid = c + rng.normal(0, 25, 2)
+        z = s.terrain.height(mid[None])[0] + rng.uniform(-20, 120)
+        path = np.array([s.start_point, [*mid, z], s.goal_point])
+        dense = np.vstack([path[k] + t * (path[k + 1] - path[k]) for k in range(2)])
+        agl = dense[:, 2] - s.terrain.height(dense)
+        v = verify(s, path, world)
+        assert v.altitude_min_m <= agl.min() + 1e-9
+        if agl.min() < floor - v.tolerances.altitude_m:
+            assert not v.ok
+            rejected += 1
+        if agl.min() < 0:
+            assert not v.collision_free
+    assert rejected > 40
