@@ -300,7 +300,7 @@ class CollisionWorld:
         self._terrain_index = -1
         if scenario.terrain is not None:
             self._terrain_index = len(self._objects)
-            self._objects.append(fcl.CollisionObject(_bvh(*terrain_mesh(scenario)), fcl.Transform()))
+            self._objects.append(None)  # its FCL mesh serves distance queries only: built on the first one
             self._tags.append(("terrain", 0, "terrain"))
         self._n_shapes = len(self._shapes)  # FCL decides collisions with objects 0.._n_shapes-1 only
         extent = float(np.max(scenario.bounds.hi - scenario.bounds.lo))
@@ -333,6 +333,8 @@ class CollisionWorld:
         which = np.full(n, -1)
         if not self._objects:
             return d, near, which
+        if self._terrain_index >= 0 and self._objects[self._terrain_index] is None:
+            self._objects[self._terrain_index] = fcl.CollisionObject(_bvh(*terrain_mesh(self.scenario)), fcl.Transform())
         unsigned = fcl.DistanceRequest(enable_nearest_points=True)
         probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
         lifted = np.array([self._lift(p) for p in pts])

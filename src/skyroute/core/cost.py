@@ -235,10 +235,11 @@ class CostModel:
         return np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
 
     def climb_violation(self, seg: np.ndarray) -> np.ndarray:
-        """Flight-path angle beyond the climb or dive limit (rad) of each 3D segment vector, (m,)."""
+        """Flight-path angle beyond the climb (``climb_limit_deg``: climb rate included) or dive limit (rad)
+        of each 3D segment vector, (m,)."""
         v = self.scenario.vehicle
         gamma = np.arctan2(seg[:, 2], dist_to(seg[:, :2], (0.0, 0.0)))
-        return np.maximum(0.0, gamma - np.radians(v.max_climb_deg)) + np.maximum(0.0, -gamma - np.radians(v.max_dive_deg))
+        return np.maximum(0.0, gamma - np.radians(v.climb_limit_deg)) + np.maximum(0.0, -gamma - np.radians(v.max_dive_deg))
 
     def point_violations(self, pts: np.ndarray) -> np.ndarray:
         """Violations at points, (m, 6) in :data:`VIOLATIONS` order: collision and no-fly depth, altitude excursion."""
