@@ -67,7 +67,10 @@ def validate(file: Path = typer.Argument(..., help="scenario file (.toml, .json,
     attack = f", attack {s.goal.attack_course_deg} ± {s.goal.attack_tolerance_deg} deg" if s.goal.attack_course_deg is not None else ""
     table.add_row("goal", f"{list(s.goal.position)}{attack}  (straight distance {s.straight_distance:.2f} m)")
     v = s.vehicle
-    table.add_row("vehicle", f"radius {v.radius} m, speed {v.speed} m/s, turn <= {v.max_turn_deg} deg, climb <= {v.max_climb_deg} deg, dive <= {v.max_dive_deg} deg")
+    envelope = "".join([f", bank <= {v.max_bank_deg:g} deg" if v.max_bank_deg is not None else "",
+                        f", climb rate <= {v.max_climb_rate:g} m/s" if v.max_climb_rate is not None else "",
+                        f", turn radius >= {v.turn_radius_limit:.1f} m" if v.turn_radius_limit > 0 else ""])
+    table.add_row("vehicle", f"radius {v.radius} m, speed {v.speed} m/s, turn <= {v.max_turn_deg} deg, climb <= {v.max_climb_deg} deg, dive <= {v.max_dive_deg} deg{envelope}")
     for group in ("obstacles", "no_fly"):
         shapes = getattr(s, group)
         kinds: dict[str, int] = {}
