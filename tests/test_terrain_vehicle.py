@@ -148,7 +148,7 @@ def _refined(name: str):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["paper_3d", "shapes_3d", "narrow_peaks"])
+@pytest.mark.parametrize("name", ["paper_3d", "shapes_3d", "hills_3d", "narrow_peaks"])
 def test_refined_3d_examples_meet_the_bank_radius_and_carry_times(name):
     """Every refined 3D example: verified, turn radius >= v^2 / (g tan bank), times at vehicle.speed (1%),
     and over terrain an altitude floor that holds between the waypoints (dense check)."""
