@@ -240,10 +240,18 @@ def _zones_lonlat(scenario, origin: Origin, obstacles: bool):
         yield kind, shape.name, [(float(x[1]), float(x[0])) for x in g]
 
 
-def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0, fence_obstacles: bool = False) -> dict:
-    """GeoJSON FeatureCollection: the route as a LineString [lon, lat, alt AMSL], no-fly zones as Polygons."""
+def to_geojson(waypoints, origin: Origin, *, scenario=None, altitude_m: float = 100.0, fence_obstacles: bool = False,
+               times=None) -> dict:
+    """GeoJSON FeatureCollection: the route as a LineString [lon, lat, alt AMSL], no-fly zones as Polygons.
+
+    With ``times`` (s per waypoint) the route's properties carry ``times_s`` and ``flight_time_s``.
+    """
     geo = enu_to_geodetic(_lift(waypoints, altitude_m), origin)
-    features = [{"type": "Feature", "properties": {"kind": "route"},
+    route = {"kind": "route"}
+    if times is not None:
+        route["times_s"] = [float(t) for t in times]
+        route["flight_time_s"] = float(times[-1])
+    features = [{"type": "Feature", "properties": route,
                  "geometry": {"type": "LineString", "coordinates": [[float(g[1]), float(g[0]), float(g[2])] for g in geo]}}]
     for kind, name, ring in _zones_lonlat(scenario, origin, fence_obstacles):
         features.append({"type": "Feature", "properties": {"kind": kind, "name": name},
@@ -344,7 +352,8 @@ def export_file(result_json: Path, fmt: str, *, origin: Origin | None = None, sc
     elif fmt == "csv":
         text = (f"# UNVERIFIED: {reason}\n" if reason else "") + to_csv(waypoints, origin, times=data.get("times"), altitude_m=altitude_m)
     elif fmt == "geojson":
-        doc = to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles)
+        doc = to_geojson(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles,
+                         times=data.get("times"))
         text = json.dumps({**mark, **doc}, indent=2)
     else:
         text = to_kml(waypoints, origin, scenario=scenario, altitude_m=altitude_m, fence_obstacles=fence_obstacles)

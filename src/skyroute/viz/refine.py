@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import ground
 from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
 from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend
@@ -40,7 +41,9 @@ def plot_trajectory(trajectory, plan=None, path=None):
     if three_d:
         climb = climb_angles_deg(w)
         ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")
-        ax.axhline(veh.max_climb_deg, color="tab:green", ls=":", label=f"max_climb_deg {veh.max_climb_deg:g}")
+        climb_label = (f"max_climb_deg {veh.max_climb_deg:g}" if veh.climb_limit_deg == veh.max_climb_deg
+                       else f"climb-rate limit {veh.climb_limit_deg:.1f}")
+        ax.axhline(veh.climb_limit_deg, color="tab:green", ls=":", label=climb_label)
         ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
     ax.set_xlabel("waypoint")
     ax.set_ylabel("angle (deg)")
@@ -49,18 +52,22 @@ def plot_trajectory(trajectory, plan=None, path=None):
 
     if three_d:
         ax = axes[0][2]
-        s_along = arc_length(w)
-        ax.plot(s_along, scenario.altitude_agl(w), "-", color="tab:blue", label="refined (AGL)")
+        terrain = scenario.terrain
+        if terrain is not None:  # the ground at its own cells, not just under the waypoints
+            s_along, points, ground_h = ground.profile(terrain, w)
+        else:
+            s_along, points = arc_length(w), w
+        ax.plot(s_along, scenario.altitude_agl(points), "-", color="tab:blue", label="refined (AGL)")
         if plan is not None and len(plan.waypoints):
             pw = plan.waypoints
-            ps = arc_length(pw)
-            ax.plot(ps, scenario.altitude_agl(pw), "--", color="0.45", label="plan (AGL)")
+            ps, pp = ground.profile(terrain, pw)[:2] if terrain is not None else (arc_length(pw), pw)
+            ax.plot(ps, scenario.altitude_agl(pp), "--", color="0.45", label="plan (AGL)")
         band = veh.altitude
         if band is not None:
             ax.axhspan(band.min, band.max, color="tab:green", alpha=0.08, label="altitude band")
             ax.axhline(band.cruise, color="tab:green", ls=":", label=f"cruise {band.cruise:g} m")
-        if scenario.terrain is not None:
-            ax.plot(s_along, scenario.terrain.height(w), color="tab:brown", label="terrain height")
+        if terrain is not None:
+            ax.plot(s_along, ground_h, color="tab:brown", label="terrain height under the path")
         ax.set_xlabel("distance along path (m)")
         ax.set_ylabel("altitude (m)")
         ax.set_title("altitude profile")
