@@ -213,8 +213,11 @@ for world, body, paper in (("sensor_fault", 1, (2.446, 3.418)), ("sensor_fault_m
 """),
 ]
 
+import geo_cells  # noqa: E402
+
 NOTEBOOKS = {
     "plan_then_refine.ipynb": PLAN_THEN_REFINE,
+    "geodetic_mission.ipynb": geo_cells.cells(SETUP),
     "weight_sensitivity.ipynb": WEIGHT_SENSITIVITY,
     "paper_reproduction.ipynb": PAPER_REPRODUCTION,
 }
