@@ -169,6 +169,15 @@ def test_cli_export_formats_and_bad_input(tmp_path):
     s_file = tmp_path / "w.toml"
     s_file.write_text('[origin]\nlat = 47.0\nlon = 8.0\nalt_amsl = 500\n[bounds]\nmin = [0, 0, 0]\nmax = [1000, 1000, 500]\n'
                       '[start]\nposition = [10, 10, 100]\n[goal]\nposition = [990, 990, 100]\n')
+    proc = subprocess.run([*CLI, "plan", str(s_file), "--resolution", "100", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    # Results keep ENU and add lat/lon/alt for every waypoint.
+    import pymap3d
+
+    w = np.asarray(plan["waypoints"])
+    want = np.column_stack(pymap3d.enu2geodetic(w[:, 0], w[:, 1], w[:, 2], 47.0, 8.0, 500.0))
+    assert np.allclose(plan["geodetic"], want, rtol=0, atol=1e-9)
     traj = tmp_path / "trajectory.json"
     traj.write_text(json.dumps({"waypoints": [[10, 10, 100], [500, 500, 100], [990, 990, 100]], "scenario_file": str(s_file)}))
     for fmt, suffix in (("ardupilot", ".waypoints"), ("kml", ".kml"), ("qgc", ".plan")):
@@ -185,6 +194,18 @@ def test_cli_export_formats_and_bad_input(tmp_path):
                         (["import", str(s_file), "--out", str(tmp_path / "x.toml")], "w.toml")):
         proc = subprocess.run([*CLI, *args], capture_output=True, text=True)
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and words in proc.stderr, (args, proc.stderr)
+
+
+def test_waypoints_file_imports_as_a_scenario(tmp_path):
+    s = world("multirotor")
+    w = np.vstack([s.start_point, [0, -1500, 300], s.goal_point])
+    (tmp_path / "m.waypoints").write_text(to_waypoints(w, ORIGIN, scenario=s))
+    again = scenario_from_dict(import_mission(tmp_path / "m.waypoints"))
+    g0 = np.array(geodetic_waypoints(s, [s.start_point, s.goal_point]))
+    g1 = np.array(geodetic_waypoints(again, [again.start_point, again.goal_point]))
+    # The file keeps 1e-8 deg (1 mm) and 0.1 mm of altitude.
+    assert np.max(np.abs((g1 - g0) * [111_200.0, 75_900.0, 1.0])) < 2e-3
+    assert again.origin.lat == pytest.approx(g0[0][0], abs=1e-8)  # home (the ground below the start) is the origin
 
 
 def test_import_rejects_a_plan_without_waypoints(tmp_path):

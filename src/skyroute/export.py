@@ -107,14 +107,21 @@ def _items(mission, origin: Origin, altitude_frame: str):
     """(command, frame, params[7] with NaN) per mission item, and home (lat, lon, alt AMSL)."""
     from .geo.mission import MAV_CMD
 
+    # Home and a landing point are on the ground geodetically below start and goal: their latitude and
+    # longitude (the local vertical tilts away from the origin's, by 5 cm per 100 m at 2 km).
     home = enu_to_geodetic(mission.home[None], origin)[0]
+    first = enu_to_geodetic(np.asarray(mission.items[0][1], float)[None], origin)[0]
+    home[:2] = first[:2]
     frame = FRAMES[altitude_frame]
-    out = []
+    out, last = [], first
     for kind, xyz, p in mission.items:
         if xyz is None:  # RTL: no position
             out.append((MAV_CMD[kind], 2, [*p, 0.0, 0.0, 0.0]))
             continue
         g = enu_to_geodetic(np.asarray(xyz, float)[None], origin)[0]
+        if kind == "land":
+            g[:2] = last[:2]
+        last = g
         out.append((MAV_CMD[kind], frame, [*p, float(g[0]), float(g[1]), _altitude(g[2], home[2], altitude_frame)]))
     return out, home
 

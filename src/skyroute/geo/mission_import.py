@@ -140,7 +140,7 @@ def _scenario(name, origin: GeoOrigin, start, goal, zones, kind, speed) -> dict:
     for z in zones:
         if z["type"] == "cylinder":
             z["z_min"] = origin.alt + z_lo  # an altitude (AMSL), as the centre is geodetic
-    vehicle = {"kind": kind}
+    vehicle = {"kind": kind} if kind else {}  # a .waypoints file does not say
     if isinstance(speed, int | float) and speed > 0:
         vehicle["speed"] = float(speed)
     data = {

@@ -1,0 +1,51 @@
+"""The bundled geodetic example end to end (slow), and the real-world figures."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyroute.io import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "geo_valley.toml"
+CLI = [sys.executable, "-c", "from skyroute.cli import main; main()"]
+
+
+def test_map_and_3d_view_show_every_zone(tmp_path):
+    from matplotlib.image import imread
+
+    from skyroute.viz.geo import plot_3d_html, plot_map
+
+    s = load_scenario(EXAMPLE)
+    w = np.vstack([s.start_point, s.goal_point])
+    plot_map(s, w, tmp_path / "map.png")
+    plot_3d_html(s, w, tmp_path / "v.html")
+    img = imread(tmp_path / "map.png")
+    assert img.shape[0] > 400 and img.shape[1] > 400 and img[..., :3].std() > 0.05  # a shaded map, not blank
+    html = (tmp_path / "v.html").read_text()
+    assert all(f'"name":"{z.name}"' in html for z in s.no_fly) and '"type":"surface"' in html
+
+
+@pytest.mark.slow
+def test_geo_example_plans_refines_and_exports(tmp_path):
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.suite_geo import check_route
+
+    proc = subprocess.run([*CLI, "plan", str(EXAMPLE), "--refine", "--plot", "--time-limit", "30", "--out", str(tmp_path)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    traj = json.loads((tmp_path / "trajectory.json").read_text())
+    assert traj["verification"]["ok"] and len(traj["geodetic"]) == len(traj["waypoints"])
+    check = check_route(tmp_path / "trajectory.json", EXAMPLE)
+    assert check["min_clearance_above_dem_m"] > 0 and not check["zones_entered"]
+    assert (tmp_path / "trajectory_map.png").is_file() and (tmp_path / "trajectory_3d.html").is_file()
+    proc = subprocess.run([*CLI, "export", str(tmp_path / "trajectory.json"), "--format", "qgc"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    items = json.loads((tmp_path / "trajectory.plan").read_text())["mission"]["items"]
+    assert items[0]["command"] == 22 and items[-1]["command"] == 20 and len(items) < len(traj["waypoints"]) / 2
