@@ -95,7 +95,7 @@ def test_along_path_keeps_every_waypoint(shapes3d):
     s_along, pts = along_path(shapes3d, w)
     for p in w:
         assert np.min(np.linalg.norm(pts - p, axis=1)) < 1e-9
-    assert s_along[-1] == pytest.approx(arc_length(w)[-1])
+    assert s_along[-1] == pytest.approx(arc_length(w[:, :2])[-1])  # horizontal: slopes read as tan(climb)
     assert np.all(np.diff(s_along) > 0)
 
 

@@ -47,12 +47,13 @@ def ground_grid(scenario, max_cells: int = 400) -> tuple[np.ndarray, np.ndarray,
 def along_path(scenario, waypoints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points densified along the polyline ``waypoints`` at the terrain's resolution.
 
-    Returns ``(s (n,), xyz (n, d))``: distance along the path (m) and the points; every waypoint is kept.
+    Returns ``(s (n,), xyz (n, d))``: horizontal distance along the path (m), so that a slope drawn
+    against it is the tangent of a climb angle, and the points; every waypoint is kept.
     """
     w = np.asarray(waypoints, float)
     if len(w) < 2:
-        return arc_length(w), w
-    s_w = arc_length(w)
+        return arc_length(w[:, :2]), w
+    s_w = arc_length(w[:, :2])
     lo, hi = scenario.bounds.lo, scenario.bounds.hi
     extent = float(np.max(hi[:2] - lo[:2]))
     step = ground_spacing(scenario.terrain, extent) if scenario.terrain is not None else extent / 200.0

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .style import FONT_SMALL, FONT_TITLE, LIMIT, MODES, TRACK, legend, series
+from .style import FONT_SMALL, FONT_TITLE, LIMIT, MODES, TRACK, legend, legend_below, series
 from .world import draw_world, new_figure, save, spread_labels
 
 _EVENT_MARKERS = {"hit": ("x", "k"), "leave": ("+", "k"), "switch": ("D", "#CC79A7"),
@@ -79,7 +79,7 @@ def plot_simulation(scenario, sim, path, *, others: Mapping[str, object] | None 
     draw_simulation(ax, scenario, sim, influence=influence)
     ax.set_title(f"{scenario.name}: {sim.planner} — {sim.status.value}, {sim.length:.1f} m, "
                  f"min clearance {sim.min_clearance:.2f} m", fontsize=FONT_TITLE)
-    legend(ax)
+    legend_below(ax)
     spread_labels(ax, texts)
     save(fig, path)
 
@@ -92,7 +92,7 @@ def plot_paths(scenario, sims: Mapping[str, object], path) -> None:
     for k, (name, sim) in enumerate(sims.items()):
         draw_simulation(ax, scenario, sim, label=f"{name} {sim.status.value}", colour=series(k + 2), by_mode=False)
     ax.set_title(scenario.name, fontsize=FONT_TITLE)
-    legend(ax)
+    legend_below(ax)
     spread_labels(ax, texts)
     save(fig, path)
 

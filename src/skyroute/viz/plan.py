@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from ..core.terms import TERMS
-from .style import FONT_SMALL, FONT_TITLE, PLAN, legend, new_figure, save, series
+from .style import FONT_SMALL, FONT_TITLE, PLAN, legend, legend_below, new_figure, save, series
 from .world import draw_route, draw_world, spread_labels
 
 
@@ -96,7 +96,7 @@ def plot_plan(plan, path, *, others=()) -> None:
                         f"{plan.planner} ({plan.length:.1f} m)", markers=True,
                         altitude_tags=5 if scenario.dim == 3 else 0)
     ax.set_title(f"{scenario.name}: {plan.planner} — {plan.status.value}", fontsize=FONT_TITLE)
-    legend(ax)
+    legend_below(ax)
     spread_labels(ax, texts)
     ax = axes[0][1]
     if plan.cost is not None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
-from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend
+from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend_below
 from .world import draw_route, draw_world, new_figure, save, spread_labels
 
 
@@ -29,7 +29,7 @@ def plot_trajectory(trajectory, plan=None, path=None):
     texts += draw_route(ax, w, TRAJECTORY, f"refined ({trajectory.length:.1f} m)", markers=True,
                         altitude_tags=5 if three_d else 0)
     ax.set_title(f"{scenario.name}: {trajectory.status.value}", fontsize=FONT_TITLE)
-    legend(ax)
+    legend_below(ax)
     spread_labels(ax, texts)
 
     veh = scenario.vehicle

@@ -28,7 +28,7 @@ from .style import (
 
 @dataclass(frozen=True)
 class SideProfile:
-    """A route's vertical profile: ``s`` (n,) m along the path, ``points`` (n, 3), ``ground`` (n,) m,
+    """A route's vertical profile: ``s`` (n,) m along the path (horizontal), ``points`` (n, 3), ``ground`` (n,) m,
     ``floor`` and ``ceiling`` (n,) m of the altitude band (None without a band)."""
 
     s: np.ndarray
@@ -97,13 +97,13 @@ def draw_side(ax, scenario, waypoints, *, plan=None, label: str = "trajectory") 
         ax.plot(prof.s, prof.ceiling, color=LIMIT["color"], lw=0.9, ls="-.", zorder=3, label=f"ceiling {band.max:g} m AGL")
     if plan is not None and len(plan):
         pw = np.asarray(plan, float)
-        ax.plot(arc_length(pw), pw[:, 2], zorder=4, label="plan", **PLAN)
-    sw = arc_length(w)
+        ax.plot(arc_length(pw[:, :2]), pw[:, 2], zorder=4, label="plan", **PLAN)
+    sw = arc_length(w[:, :2])
     ax.plot(sw, w[:, 2], zorder=5, label=label, **TRAJECTORY)
     _climb_limit(ax, scenario, w, sw)
     ax.set_xlim(0.0, max(float(sw[-1]) if len(sw) else 1.0, 1e-9))
     ax.set_ylim(zlo, scenario.zlim[1])
-    ax.set_xlabel("distance along the path (m)")
+    ax.set_xlabel("horizontal distance along the path (m)")
     ax.set_ylabel("altitude z (m)")
     return prof
 
@@ -135,7 +135,7 @@ def plot_side(scenario, waypoints, path=None, *, plan=None, title: str | None = 
     ax = axes[0][0]
     draw_side(ax, scenario, waypoints, plan=plan)
     ax.set_title(title or f"{scenario.name}: side view", fontsize=FONT_TITLE)
-    legend(ax, fontsize=FONT_SMALL - 0.5, ncols=2)
+    legend(ax, fontsize=FONT_SMALL, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the profile, not over it
     if path is None:
         return fig
     save(fig, path)

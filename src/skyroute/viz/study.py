@@ -9,7 +9,7 @@ import numpy as np
 
 from ..core.terms import TERMS
 from ..weights.sensitivity import SUCCESS, decode_path, tornado_data
-from .style import FONT_SMALL, FONT_TITLE, legend, series
+from .style import FONT_SMALL, FONT_TITLE, legend, legend_below, series
 from .world import draw_world, new_figure, save, spread_labels
 
 
@@ -112,7 +112,7 @@ def plot_routes(rows: Sequence[Mapping[str, Any]], scenario, path, *, column: st
         bold = p in base_paths
         ax.plot(w[:, 0], w[:, 1], lw=2.4 if bold else 1.2, alpha=1.0 if bold else 0.7, color=series(k), zorder=4,
                 label=f"{'base, ' if bold else ''}{counts[p]} run{'s' if counts[p] > 1 else ''}")
-    legend(ax)
+    legend_below(ax)
     ax.set_title(f"{scenario.name}: {len(counts)} distinct route{'s' if len(counts) != 1 else ''}", fontsize=FONT_TITLE)
     spread_labels(ax, texts)
     save(fig, path)

@@ -100,3 +100,12 @@ def legend(ax, **kw):
     if not handles:
         return None
     return ax.legend(fontsize=kw.pop("fontsize", FONT_SMALL), loc=kw.pop("loc", "best"), framealpha=0.85, **kw)
+
+
+def legend_below(ax, ncols: int = 3):
+    """The legend of a map panel, under the map: it never covers the start, the goal or a shape."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    return ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                     ncols=min(ncols, len(handles)), framealpha=0.9)

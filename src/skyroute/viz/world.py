@@ -13,7 +13,6 @@ from ..core.geometry import outline_xy as shape_outline
 from .ground import ground_grid
 from .style import (
     BOUNDS,
-    FONT_SMALL,
     GOAL,
     NO_FLY,
     OBSTACLE,
@@ -21,6 +20,7 @@ from .style import (
     THREAT,
     composite,
     legend,
+    legend_below,
     new_figure,
     plt,
     save,
@@ -104,11 +104,14 @@ def draw_world(ax, scenario, *, labels: bool = True) -> list:
                 ax.add_patch(PolygonPatch(outline, closed=True, fc=colour, ec=colour, alpha=alpha, zorder=2))
             if dim == 3 and shape.type == "cone":
                 _cone_rings(ax, shape, colour)
-            if labels and shape.name:
+            # In 3D an unnamed shape still gets its top: a route drawn over it is then read as passing above.
+            text = _shape_label(shape, dim, zlim) if shape.name else (
+                f"top {shape_top(shape, zlim):.0f} m" if dim == 3 and shape_top(shape, zlim) is not None else None)
+            if labels and text:
                 at = outline.mean(axis=0) if shape.type == "annulus" else label_point(outline)
                 if shape.type == "annulus":  # the hole is white: put the tag on the ring itself
                     at = np.asarray(shape.center) + [0.0, 0.5 * (shape.r_inner + shape.r_outer)]
-                texts.append(tag(ax, at[0], at[1], _shape_label(shape, dim, zlim), composite(colour, alpha)))
+                texts.append(tag(ax, at[0], at[1], text, composite(colour, alpha)))
     for th in scenario.threats:
         ax.add_patch(CirclePatch(th.position[:2], th.radius, fc=THREAT, alpha=0.22, ec=THREAT, ls="--", zorder=1.5))
         ax.plot(*th.position[:2], marker="^", color=THREAT, ms=6, mec="k", mew=0.5, ls="none", zorder=3)
@@ -116,8 +119,8 @@ def draw_world(ax, scenario, *, labels: bool = True) -> list:
             texts.append(tag(ax, th.position[0], th.position[1] - 0.06 * th.radius, th.name or th.kind,
                              composite(THREAT, 0.22), va="top"))
     s, g = scenario.start_point, scenario.goal_point
-    ax.plot(*s[:2], label="start", zorder=5, **START)
-    ax.plot(*g[:2], label="goal", zorder=5, **GOAL)
+    ax.plot(*s[:2], label="start", zorder=8, **START)
+    ax.plot(*g[:2], label="goal", zorder=8, **GOAL)
     if scenario.goal.attack_course_deg is not None:
         c = np.radians(scenario.goal.attack_course_deg)
         L = 0.08 * float(np.min(hi[:2] - lo[:2]))
@@ -186,7 +189,7 @@ def plot_world(scenario, path) -> None:
     ax = axes[0][0]
     texts = draw_world(ax, scenario)
     ax.set_title(scenario.name, fontsize=9)
-    legend(ax, fontsize=FONT_SMALL)
+    legend_below(ax)
     spread_labels(ax, texts)
     save(fig, path)
 
