@@ -156,14 +156,20 @@ def test_report_of_an_empty_folder_is_a_one_line_error(tmp_path):
 
 @pytest.mark.slow
 def test_report_renders_in_headless_chromium_without_console_errors(study_folder, tmp_path):
-    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome", "chrome") if shutil.which(n)), None)
+    names = ("chromium-headless-shell", "chromium", "chromium-browser", "google-chrome", "chrome")
+    exe = next((shutil.which(n) for n in names if shutil.which(n)), None)
     if exe is None:
         pytest.skip("no Chromium on this machine")
-    build_report(study_folder)
-    shot = tmp_path / "shot.png"
-    r = subprocess.run([exe, "--headless=new", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
-                        f"--screenshot={shot}", "--window-size=1200,2000", (study_folder / "report.html").as_uri()],
-                       capture_output=True, text=True, timeout=120)
-    assert shot.is_file() and shot.stat().st_size > 10_000
-    assert "Uncaught" not in r.stderr and "CONSOLE(" not in r.stderr
-    assert np.asarray([shot.stat().st_size]).all()
+    from skyroute.viz.view3d import write_view
+
+    shutil.copy(study_folder / "tornado.png", tmp_path / "tornado.png")
+    write_view(skyroute.load_scenario(EXAMPLES / "shapes_3d.toml"), tmp_path / "view3d.html")  # plotly runs in a frame
+    for folder in (study_folder, tmp_path):
+        page = build_report(folder)
+        shot = tmp_path / f"shot_{folder.name}.png"
+        r = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr", "--v=0",
+                            "--virtual-time-budget=5000", f"--screenshot={shot}", "--window-size=1200,2000", page.as_uri()],
+                           capture_output=True, text=True, timeout=180)
+        assert shot.is_file() and shot.stat().st_size > 10_000, r.stderr[-2000:]
+        console = [line for line in r.stderr.splitlines() if ":CONSOLE" in line]
+        assert not console, console  # any console message (errors, uncaught exceptions) fails the page
