@@ -154,3 +154,25 @@ def test_flight_gif_is_larger_than_before(tmp_path):
     with Image.open(tmp_path / "flight.gif") as im:
         assert im.n_frames == n == 4
         assert im.size[0] > 512 and im.size[1] > 416, im.size  # was 512 x 416
+
+
+def test_moving_obstacle_is_drawn_where_the_vehicle_met_it():
+    from skyroute.online import fly
+    from skyroute.viz.online import closest_approach, draw_flight
+
+    s = load_scenario(EXAMPLES / "moving_obstacle.toml")
+    f = fly(s, strategy="local", resolution=1.0, seed=0)
+    i, ev = next((i, e) for i, e in enumerate(s.events) if e.velocity is not None)
+    tm, d = closest_approach(f, ev)
+    # Independent: the distance from every flown point to the obstacle's centre at that point's time.
+    dist = np.array([np.linalg.norm(p[:2] - np.asarray(ev.shape_at(t).center)[:2]) for p, t in zip(f.path, f.times, strict=True)])
+    assert d == pytest.approx(dist.min()) and tm == pytest.approx(f.times[int(np.argmin(dist))])
+    fig, axes = new_figure(1)
+    try:
+        draw_flight(axes[0][0], f)
+        solid = [p for p in axes[0][0].patches if p.get_hatch() == "//"]
+        assert len(solid) == 1
+        centre = solid[0].get_xy()[:-1].mean(axis=0)
+        assert np.allclose(centre, np.asarray(ev.shape_at(tm).center)[:2], atol=1e-6)
+    finally:
+        plt.close(fig)

@@ -49,17 +49,21 @@ def draw_tracks(ax, scenario, t_end: float, *, marks: int = 4, upto: float | Non
                 artists.append(ax.add_patch(PolygonPatch(outline, closed=True, fill=False, ec=TRACK["color"],
                                                          ls=":", lw=0.8, alpha=0.8, zorder=3)))
             p = _centre(obj)
-            artists.append(ax.annotate(f"t={tm:.0f}s", p, xytext=(0, -9), textcoords="offset points", ha="center",
-                                       fontsize=6, color=TRACK["color"], zorder=6))
+            artists.append(ax.annotate(f"t={tm:.0f}s", p, xytext=(-14, 0), textcoords="offset points", ha="right",
+                                       va="center", fontsize=6, color=TRACK["color"], zorder=6))
     return artists
 
 
-def draw_events(ax, scenario, t: float, *, known: set[int] | None = None) -> list:
+def draw_events(ax, scenario, t: float, *, known: set[int] | None = None, at: dict[int, float] | None = None) -> list:
     """Draw the scenario's events as they are at time ``t`` (s) (moving ones where they are then); events not
-    yet appeared are left out. With ``known`` (event indices), unknown ones are drawn dashed and faint."""
+    yet appeared are left out. With ``known`` (event indices), unknown ones are drawn dashed and faint;
+    ``at`` maps event indices to their own time (s) instead of ``t``."""
     artists = []
     for i, ev in enumerate(scenario.events):
+        t_ev = t
+        t = (at or {}).get(i, t_ev)
         if t < ev.appear_s:
+            t = t_ev
             continue
         seen = known is None or i in known
         style = {"alpha": 0.7 if seen else 0.25, "ls": "-" if seen else "--", "lw": 1.2}
@@ -71,7 +75,18 @@ def draw_events(ax, scenario, t: float, *, known: set[int] | None = None) -> lis
         outline = outline_xy(ev.shape_at(t))
         if outline is not None:
             artists.append(ax.add_patch(PolygonPatch(outline, closed=True, fc=colour, ec="k", hatch="//", **style)))
+        t = t_ev
     return artists
+
+
+def closest_approach(flight, event) -> tuple[float, float]:
+    """``(time (s), distance (m))`` at which the flown path came closest to a moving event's centre."""
+    p = _flown(flight)[:, :2]
+    obj_at = event.threat_at if event.threat is not None else event.shape_at
+    c = np.array([_centre(obj_at(float(t))) for t in flight.times])
+    d = np.linalg.norm(p - c, axis=1)
+    k = int(np.argmin(d))
+    return float(flight.times[k]), float(d[k])
 
 
 def draw_flight(ax, flight, *, events: bool = True) -> None:
@@ -80,8 +95,17 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
     s = flight.scenario
     texts = draw_world(ax, s)
     if events:
-        draw_events(ax, s, flight.flight_time_s)
+        # A moving obstacle is drawn where it was when the vehicle came closest, not where it ended up:
+        # at its final place the route would seem to pass through it.
+        moving = {i: closest_approach(flight, ev) for i, ev in enumerate(s.events)
+                  if ev.velocity is not None and len(flight.times)}
+        draw_events(ax, s, flight.flight_time_s, at={i: tm for i, (tm, _) in moving.items()})
         draw_tracks(ax, s, flight.flight_time_s)
+        for i, (tm, d) in moving.items():
+            c = _centre(s.events[i].threat_at(tm) if s.events[i].threat is not None else s.events[i].shape_at(tm))
+            ax.annotate(f"here at t={tm:.1f}s (closest)", c, xytext=(12, 0), textcoords="offset points", ha="left",
+                        va="center", fontsize=6, color=TRACK["color"], zorder=6,
+                        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
     g = flight.global_path
     if len(g):
         ax.plot(g[:, 0], g[:, 1], label=f"global ({flight.global_length:.1f} m)", zorder=4, **GLOBAL)
@@ -91,7 +115,8 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
                 label=f"piece #{r.number} ({r.trigger}, {r.wall_time_s:.2f} s)")
     p = _flown(flight)
     if len(p):
-        ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **FLOWN)
+        # Thinner than the pieces under it: where the vehicle flew a piece, both stay visible.
+        ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **{**FLOWN, "lw": 1.1})
     for e in flight.events:
         if e.kind.value in _MARKERS:
             m, c = _MARKERS[e.kind.value]
