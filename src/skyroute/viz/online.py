@@ -101,7 +101,7 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
                   if ev.velocity is not None and len(flight.times)}
         draw_events(ax, s, flight.flight_time_s, at={i: tm for i, (tm, _) in moving.items()})
         draw_tracks(ax, s, flight.flight_time_s)
-        for i, (tm, d) in moving.items():
+        for i, (tm, _) in moving.items():
             c = _centre(s.events[i].threat_at(tm) if s.events[i].threat is not None else s.events[i].shape_at(tm))
             ax.annotate(f"here at t={tm:.1f}s (closest)", c, xytext=(12, 0), textcoords="offset points", ha="left",
                         va="center", fontsize=6, color=TRACK["color"], zorder=6,
