@@ -111,3 +111,16 @@ def test_convergence_bands_over_seeds():
     assert np.allclose(b["mean_mean"], [9, 22 / 3, 7.5, 5])
     assert np.allclose(b["mean_lo"], [8, 6, 7, 5]) and np.allclose(b["mean_hi"], [10, 8, 8, 5])
     assert convergence_bands([_run([], [])]) == {}
+
+
+@pytest.mark.parametrize("world", ["paper_3d", "shapes_2d"])
+def test_world_labels_stay_inside_the_map(world):
+    fig, ax, texts = _labels(world)
+    try:
+        r = fig.canvas.get_renderer()
+        frame = ax.get_window_extent(r)
+        for t in texts:
+            b = t.get_window_extent(r)
+            assert frame.x0 - 1 <= b.x0 and b.x1 <= frame.x1 + 1 and frame.y0 - 1 <= b.y0 and b.y1 <= frame.y1 + 1, t.get_text()
+    finally:
+        plt.close(fig)

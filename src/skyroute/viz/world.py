@@ -158,8 +158,16 @@ def spread_labels(ax, texts, *, steps: int = 8) -> int:
     placed: list = [t.get_window_extent(renderer).expanded(1.05, 1.1) for t in texts if isinstance(t, Annotation)]
     moved = 0
     inv = ax.transData.inverted()
+    frame = ax.get_window_extent(renderer)
     for t in (t for t in texts if not isinstance(t, Annotation)):
         box = t.get_window_extent(renderer).expanded(1.05, 1.1)
+        # A tag near the map's edge is pulled inside it first.
+        dx = max(0.0, frame.x0 - box.x0) - max(0.0, box.x1 - frame.x1)
+        dy = max(0.0, frame.y0 - box.y0) - max(0.0, box.y1 - frame.y1)
+        if dx or dy:
+            x0, y0 = ax.transData.transform(t.get_position())
+            t.set_position(inv.transform((x0 + dx, y0 + dy)))
+            box = box.translated(dx, dy)
         if not any(box.overlaps(p) for p in placed):
             placed.append(box)
             continue
