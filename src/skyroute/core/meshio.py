@@ -233,7 +233,7 @@ def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray
     if entry is None or entry[0]() is not tri:
         index = _RayIndex(tri)
         try:
-            ref = weakref.ref(tri, lambda _, key=id(tri): _INDEX.pop(key, None))
+            ref = weakref.ref(tri, lambda _, key=id(tri), cache=_INDEX: cache.pop(key, None))
             _INDEX[id(tri)] = (ref, index)
         except TypeError:  # not weak-referenceable: no caching
             pass

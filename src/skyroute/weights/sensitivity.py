@@ -398,7 +398,11 @@ def load_study(path: str | os.PathLike) -> Study:
     path = Path(path)
     src = str(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        from ..io import read_text
+
+        if not path.is_file() and not path.is_dir():
+            raise FileNotFoundError(src)
+        data = tomllib.loads(read_text(path, what="study file"))  # bounded size, no folder or binary file
     except FileNotFoundError:
         raise ScenarioError("no such study file", source=src) from None
     except tomllib.TOMLDecodeError as exc:
