@@ -13,9 +13,10 @@ import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
 import skyroute.core.planners.aco  # noqa: F401  (registers "aco")
 from skyroute.core.plan import Status, Termination
 from skyroute.core.planners import REGISTRY, LatticeSearch, make_planner
-from skyroute.core.planners._colony import ColonyGraph, inverse_eta, step_model, step_weights, walk
+from skyroute.core.planners._colony import walk
 from skyroute.core.planners.aca import AntColonyPotentialField
 from skyroute.core.planners.aco import AntColony
+from skyroute.core.planners.colony_model import ColonyGraph, inverse_eta, step_model, step_weights
 from skyroute.core.problem import Problem
 from skyroute.io import scenario_from_dict
 
@@ -265,7 +266,7 @@ def test_branch_and_bound_never_cuts_a_walk_that_could_still_win(paper_2d, turn_
 
 
 def test_too_large_a_state_graph_falls_back_to_the_heading_blind_guide(monkeypatch, optimum):
-    import skyroute.core.planners._colony as colony
+    import skyroute.core.planners.colony_model as colony
 
     monkeypatch.setattr(colony, "_STATE_MAX", 10)
     problem = Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0)  # fresh caches

@@ -48,7 +48,6 @@ from ..refine.verify import Verification, verify
 from .follow import Polyline, course_of, pursue
 from .knowledge import HazardChecker, Knowledge, derive, segments_clear
 
-
 WINDOW_REFINE = {"n_waypoints": 24, "ipopt_options": {"max_iter": 100}, "time_limit": 2.0}
 """``refine`` options of window pieces unless ``fly(refine_options=...)`` overrides them: a piece is a
 fraction of the mission, and an IPOPT run capped at 100 iterations keeps a replan under a second (an

@@ -6,8 +6,9 @@ import numpy as np
 
 from ..geometry import sdf_gradient
 from ..problem import Problem
-from ._colony import COLONY_PARAMS, PAPER_DEFAULTS, ColonyGraph, ColonyPlanner, step_model
+from ._colony import COLONY_PARAMS, PAPER_DEFAULTS, ColonyPlanner
 from .base import Param, register
+from .colony_model import ColonyGraph, step_model
 
 _A_FLOOR = 0.2  # Paper A: the control factor never drops below 0.2, so the field stays active
 _RHO_FLOOR = 0.5  # repulsion distances are floored at half a lattice step (the lattice cannot resolve closer)
@@ -28,19 +29,11 @@ class AntColonyPotentialField(ColonyPlanner):
     potential is lowest at the goal even beside an obstacle.
 
     Scales (formulas.md §3.8 leaves them open): distances in the field are in lattice steps (``d0`` and
-    ``d_th`` too), ``|F|`` is divided by the attraction at the start, ``k_a * d(S, G)`` (so it is about 1
-    there), and the field term is measured in units of the move's own ``eta``:
-    ``eta* = eta * (1 + a_eff * lambda * |F| * max(cos theta, 0))``, ``eta`` the engine's (heading-aware)
-    desirability; :meth:`heuristic` returns the factor in brackets. That keeps the two terms comparable
-    whatever ``eta`` is (``r / d`` or the reduced-cost form): with ``lambda = 1`` a move straight along
-    the field at the start is twice as desirable as by ``eta`` alone, and ``k_a`` and ``k_r`` set the
-    balance of attraction and repulsion. The default ``lambda = 0.25`` won most often against ACO over
-    twenty seeded random worlds with the former, turn-blind geodesic guide (ten seeds each; 0.5, 1 and 2
-    pulled too hard toward the straight line where the cheapest route detours). With the engine's
-    default (node, heading) cost-to-go the guide is exact and the field is neutral: ``lambda`` 0.25, 1
-    and 2 and ``D_factor`` 1 and 3 all gave the optimum on paper_2d, paper_3d and the random suites
-    (3 seeds), so 0.25 is kept; the field matters with the euclidean heuristic (the benchmark's Paper-A
-    table, ``lambda = 1``). The field is computed once per lattice and cached on the problem.
+    ``d_th`` too) and ``|F|`` is divided by the attraction at the start, ``k_a * d(S, G)``. With the
+    default heuristic the field term is measured in units of the move's own ``eta``,
+    ``eta* = eta * (1 + a_eff * lambda * |F| * max(cos theta, 0))``; with ``heuristic="paper"`` it is
+    added to ``eta = r / d`` as Eq. 24 writes it (:meth:`eta_factor`). The field is computed once per
+    lattice and cached on the problem. How ``lambda`` was chosen: ``benchmarks/README.md``.
     """
 
     name = "aca"

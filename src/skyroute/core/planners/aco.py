@@ -14,9 +14,10 @@ class AntColony(ColonyPlanner):
     (``distance="euclidean"``; the default ``"geodesic"`` is the reduced cost against the lattice's
     (node, heading) cost-to-go), ACS local update (``xi``, ``tau0``), global update (``rho``, ``Q / J``)
     on the iteration-best and global-best paths, ``tau`` clamped to ``[tau_min, tau_max]``. Every
-    parameter and engine choice, and how the defaults were chosen, is documented in
-    :mod:`skyroute.core.planners._colony`; this class adds nothing to the engine's defaults (its
-    ``heuristic`` factor is None: the engine's ``eta`` as it is).
+    parameter and engine choice is documented in :mod:`skyroute.core.planners._colony` (how the
+    defaults were chosen: ``benchmarks/README.md``); this class adds nothing to the engine's defaults
+    (its ``eta_factor`` is None: the engine's ``eta`` as it is). ``heuristic="paper"`` is Paper A as
+    written (``eta = r / d``).
 
     Examples
     --------
