@@ -1,4 +1,7 @@
-"""Parts (2) and (3) of the colony suite: Paper A as written over paired seeds, and multi-route refinement."""
+"""Parts (2) and (3) of the colony suite: Paper A as written over paired seeds, and multi-route refinement.
+
+``python -m benchmarks.colony_paper`` re-runs part (3) alone and patches ``results/colony.json``.
+"""
 
 from __future__ import annotations
 
@@ -168,3 +171,30 @@ def multi_route(quick: bool) -> dict:
          "measured": f"median {ratio:.2f} x, total {total:.2f} x", "met": ratio <= 1.5},
     ]
     return {"rows": rows, "targets": targets}
+
+
+def rerun_multi_route() -> list[dict]:
+    """Re-run part (3) alone and patch ``results/colony.json`` and ``colony.md`` (parts (1)-(2) do not use it)."""
+    import datetime
+    import json
+
+    from .__main__ import RESULTS, to_markdown
+
+    t = time.perf_counter()
+    multi = multi_route(False)
+    path = RESULTS / "colony.json"
+    d = json.loads(path.read_text())
+    d["tables"]["multi-route refinement, random 2D suite"] = multi["rows"]
+    d["targets"] = [x for x in d["targets"] if not x["target"].startswith("multi-route")]
+    i = next(k for k, x in enumerate(d["targets"]) if not x["target"].startswith(("paper_2d", "paper_3d", "paper-mode")))
+    d["targets"][i:i] = multi["targets"]
+    d["multi_route_rerun"] = {"date": datetime.date.today().isoformat(), "elapsed_s": time.perf_counter() - t,
+                              "command": "python -m benchmarks.colony_paper"}
+    path.write_text(json.dumps(d, indent=2, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
+    (RESULTS / "colony.md").write_text(to_markdown("colony", d))
+    return multi["targets"]
+
+
+if __name__ == "__main__":
+    for row in rerun_multi_route():
+        print(row)

@@ -122,7 +122,26 @@ display(Image(filename=str(OUT / "scatter.png")))
 ]
 
 PAPER_A_DISCUSSION = """\
-**Reading the table.** PAPER_A_VERDICT
+**What is reproduced and what is not, and why.**
+
+* *Fewer inflections* (Paper A: 9 against 11) and, in 3D, *a cheaper path than ACO* hold: the field's pull
+  along the resultant force straightens the walks, and in the cone world, where 1/d says nothing about the
+  cones, the repulsion keeps ants off them.
+* *Faster convergence* holds in 2D but not in 3D, where ACA keeps improving longer (its median final best
+  comes later than ACO's, still before iteration 40 as Paper A reports).
+* *Cheaper than ACO* does not hold in 2D: the paired costs are a coin flip (see the Wilcoxon p-value).
+* *Near the lattice optimum* fails by a factor of about two in both worlds. The cause is sampling, not the
+  pheromone rule: the cheapest lattice route of paper_2d runs along the world's north and east edges
+  (no obstacle ramps there), 10 m longer than the straight line, and the paper's step rule draws it with
+  probability about 1e-11 (ACO) or 1e-30 (ACA, whose attraction pulls harder towards the diagonal) per
+  walk, printed below; 30 ants x 50 iterations is 1,500 walks, so no run ever walks that corridor and no
+  pheromone update can reinforce it. Every setting of `rho`, `alpha`, `beta`, `xi`, the pheromone bounds,
+  the deposit rule (iteration-best, global-best, both) and MAX-MIN restarts we tried ended in the same
+  diagonal corridor (best run 1.96 x the optimum; `benchmarks/README.md`, "Colony tuning"). Paper A's own
+  costs are not published, so its "lower minimum path cost" may hold against its own ACO on its own
+  world without contradicting this.
+* The default heuristic (`heuristic="cost-to-go"`) is what the library uses: it walks the optimum with
+  probability about 0.5 per ant on paper_2d.
 """
 
 PAPER_REPRODUCTION = [
@@ -173,7 +192,7 @@ for ax, world in zip(axes, ("paper_2d", "paper_3d")):
         ax.plot(it, c["mean"], color=colour, label=f"{name.upper()} mean")
         ax.fill_between(it, c["q25"], c["q75"], color=colour, alpha=0.2, label=f"{name.upper()} 25-75%")
     ax.axhline(1.0, color="k", ls=":", label="lattice optimum")
-    ax.set_xlabel("iteration"); ax.set_ylabel("best cost / lattice optimum"); ax.set_title(world); ax.legend()
+    ax.set_yscale("log"); ax.set_xlabel("iteration"); ax.set_ylabel("best cost / lattice optimum (log)"); ax.set_title(world); ax.legend()
 fig.tight_layout(); fig.savefig(OUT / "paper_a_convergence.png", dpi=100); plt.close(fig)
 display(Image(filename=str(OUT / "paper_a_convergence.png")))
 """),
@@ -217,6 +236,16 @@ for c in claims:
     print(f"{c['world']:9s} | {c['claim'].split(': ', 1)[1]:70s} | {c['our figure']:32s} | {'yes' if c['reproduced'] else 'NO'}")
 """),
     new_markdown_cell(PAPER_A_DISCUSSION),
+    new_code_cell("""\
+for r in rows:
+    print(f"{r['world']:9s} {r['planner']}: log10 P(one first-iteration ant walks the lattice optimum) = "
+          f"{r['log10 P(an ant walks the optimum)']:.1f}")
+from skyroute.core.planners import make_planner
+default = make_planner("aca")
+P = problem.lattice.points
+opt_nodes = np.argmin(np.linalg.norm(P[:, None] - optimum.waypoints[None], axis=2), 0)
+print(f"default heuristic, paper_2d: {default.walk_log10_probability(problem, opt_nodes):.2f}")
+"""),
     new_markdown_cell("## Paper B, the large wall (Table 4)"),
     new_code_cell("""\
 from skyroute.core.local import PotentialField, Bug2, PotentialFieldBug2, Sensor, simulate

@@ -168,7 +168,7 @@ def _planner_params(cls, items: list[str], heuristic: str | None) -> dict:
 
 def _param_range(spec) -> str:
     if spec.kind is str:
-        return f"text, default {spec.default}"
+        return f"{spec.doc or 'text'}; default {spec.default}"
     lo = "-inf" if spec.low is None else f"{spec.low:g}"
     hi = "inf" if spec.high is None else f"{spec.high:g}"
     return f"{spec.kind.__name__} {lo}..{hi}"

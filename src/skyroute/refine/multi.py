@@ -5,9 +5,9 @@ lattice optimum's corridor is not always the one whose refined trajectory is che
 per cent dearer on the lattice may refine lower (its corridor is wider, or its turns smooth out). The
 ant colony's population visits such routes; :func:`refine_best` refines the plan's own route, then
 the colony's distinct alternatives (``Plan.alternatives``, distinct by discrete Fréchet distance)
-whose discrete cost is close enough to the plan's to have a chance, within a time budget (half the
-plan's own refinement by default), and returns the cheapest trajectory that verifies. The first route is the plan's, so the result is never worse than
-``refine(plan)`` under the same options.
+whose discrete cost is close enough to the plan's to have a chance, within a time budget (0.3 of the
+plan's own refinement by default), and returns the cheapest trajectory that verifies. The plan's own
+refinement is one of the candidates, so the result is never worse than it.
 
 Entry point: ``skyroute.refine.multi.refine_best(plan, alternatives=K)`` (``K <= 4`` routes in all).
 """
@@ -30,11 +30,11 @@ SCREEN = 1.25
 """An alternative is refined only when its discrete objective is at most ``SCREEN`` times the plan's
 (plus 2% of the objective per metre of straight flight, for worlds whose optimum is near 0): each
 refinement is a full NLP solve, and the cheapest lattice routes are tried first."""
-COLONY_ITERATIONS = 30
-BUDGET = 0.5
+COLONY_ITERATIONS = 20
+BUDGET = 0.3
 ALT_ROUNDS = 2
-"""NLP rounds of an alternative's refinement: on the random 2D worlds the second round already reached
-the full solve's cost, at about half its time."""
+"""NLP rounds of an alternative's refinement: for four alternatives on two random 2D worlds, two rounds
+reached the full solve's cost in three cases (and 6% above it in the fourth), in less time."""
 COLONY_BETA = 2.0
 """The alternatives' colony's heuristic exponent: at the default 4 its ants keep to the optimum's corridor
 (0-1 distinct routes within SCREEN on eight random 2D worlds), at 2 they spread (0-3)."""

@@ -6,13 +6,16 @@ import numpy as np
 
 
 def distinct_threshold(route: np.ndarray, resolution: float) -> float:
-    """The Fréchet distance (m) above which two routes count as distinct: ``max(3 r, 0.1 d)``.
+    """The Fréchet distance (m) above which two routes count as distinct: ``max(2 r, 0.05 d)``.
 
     ``r`` is the lattice resolution and ``d`` the start-goal distance of ``route``: closer than that,
-    a route can be morphed into the other while staying within a few lattice steps, which for
-    refinement is the same corridor.
+    a route can be morphed into the other while staying within two lattice steps, which for
+    refinement is the same corridor. (With ``max(3 r, 0.1 d)`` the colony's alternatives on the random
+    2D worlds, 30 x 30 m at 1 m, were mostly merged with the optimum: 6 of 19 worlds had one within
+    1.25 x its cost, against 13 of 19 now; routes passing a 1 m obstacle on its other side were
+    counted as the same.)
     """
-    return max(3.0 * resolution, 0.1 * float(np.linalg.norm(route[-1] - route[0])))
+    return max(2.0 * resolution, 0.05 * float(np.linalg.norm(route[-1] - route[0])))
 
 
 def distinct_routes(candidates: list[tuple[float, np.ndarray]], count: int, resolution: float,
