@@ -15,9 +15,10 @@ import skyroute
 from skyroute.core.planners import make_planner
 from skyroute.core.problem import Problem
 from skyroute.core.terms import Weights
-from skyroute.weights.sensitivity import (
+from skyroute.studies import (
     Study,
     base_variant,
+    cached_problem,
     dirichlet,
     execute_run,
     monte_carlo_stats,
@@ -26,7 +27,6 @@ from skyroute.weights.sensitivity import (
     run_study,
     stability_intervals,
 )
-from skyroute.weights.study_exec import cached_problem
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCENARIO = "paper_2d.toml"  # relative to EXAMPLES, as a study file names it

@@ -99,8 +99,7 @@ assert res.cr >= 0.1 and fix.cr < 0.1 and len(fix.changes) == 1
 """),
     new_markdown_cell("## A one-at-a-time and Dirichlet study on paper_2d (lattice optimum per variant)"),
     new_code_cell("""\
-from skyroute.weights.sensitivity import load_study, stability_intervals, monte_carlo_stats
-from skyroute.weights.study_exec import run_study, read_results
+from skyroute.studies import load_study, stability_intervals, monte_carlo_stats, run_study, read_results
 study = load_study(EX / "paper_2d_study.toml")
 csv_path = OUT / "study_paper_2d.csv"
 run = run_study(study, csv_path, executor="serial" if QUICK else "process", progress=False, max_runs=30 if QUICK else None)

@@ -186,7 +186,7 @@ def test_climb_limits_honoured_in_3d():
 
 
 def test_pruned_constraints_come_back_when_the_path_goes_there(monkeypatch):
-    import skyroute.refine.pipeline as pipeline
+    from skyroute.refine import pipeline
 
     # No shape is within reach of the initial path, so the first solution cuts through the circle;
     # verification finds it, the circle is pinned to the segments that entered it, and the loop goes on.
@@ -212,7 +212,7 @@ def test_ipopt_failure_falls_back_to_a_verified_stage():
 
 
 def test_verification_failure_falls_back(monkeypatch):
-    import skyroute.refine.loop as nlp
+    from skyroute.refine import loop as nlp
 
     real = nlp.verify
 
@@ -241,8 +241,8 @@ def test_unreachable_attack_course_is_infeasible_and_named():
 
 def test_no_stage_marked_success_when_it_violates(monkeypatch):
     # Every stage's path violates an (injected) limit: the result must not be usable.
-    import skyroute.refine.loop as nlp
-    import skyroute.refine.pipeline as pipeline
+    from skyroute.refine import loop as nlp
+    from skyroute.refine import pipeline
 
     def failing(scenario, path, world=None, tolerances=None):
         v = verify(scenario, path, world, tolerances)

@@ -13,14 +13,16 @@ import pytest
 import skyroute
 from skyroute.core.terms import TERMS, Weights
 from skyroute.errors import ScenarioError
-from skyroute.weights.ahp import SAATY_SCALE, solve_ahp
-from skyroute.weights.judgments import load_judgments
-from skyroute.weights.sensitivity import (
+from skyroute.studies import (
     COLUMNS,
     TIMING_COLUMNS,
+    ResultsFile,
+    RunSpec,
     Study,
     base_variant,
+    decode_path,
     dirichlet,
+    encode_path,
     execute_run,
     judgment_noise,
     judgment_steps,
@@ -31,11 +33,13 @@ from skyroute.weights.sensitivity import (
     read_results,
     route_distance,
     run_study,
+    simplify_path,
     stability_intervals,
     stepped_judgments,
     tornado_data,
 )
-from skyroute.weights.study_exec import ResultsFile, RunSpec, decode_path, encode_path, simplify_path
+from skyroute.weights.ahp import SAATY_SCALE, solve_ahp
+from skyroute.weights.judgments import load_judgments
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_2D = str(EXAMPLES / "paper_2d.toml")

@@ -24,9 +24,8 @@ from .errors import (
 )
 
 __version__ = "0.1.0"
-from . import refine as refine  # callable module: skyroute.refine(plan, ...)
-from .core.api import plan as plan
-from .core.api import planners as planners
+from .api import plan as plan
+from .api import planners as planners
 from .core.cost import CostBreakdown as CostBreakdown
 from .core.cost import CostModel as CostModel
 from .core.cost import Normalizer as Normalizer
@@ -37,3 +36,4 @@ from .core.problem import Problem as Problem
 from .core.scenario import Scenario as Scenario
 from .io import load_scenario as load_scenario
 from .io import save_scenario as save_scenario
+from .refine import refine as refine  # the function; the subpackage stays importable as skyroute.refine.*

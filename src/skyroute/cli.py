@@ -2,12 +2,12 @@
 
 Exit codes: 0 success, 1 the run completed but found no usable path, 2 bad input (one line on stderr
 naming the file, the field and the fix), 3 an internal error (one line; ``SKYROUTE_DEBUG=1`` for the
-traceback).
+traceback), 4 a study completed but some of its runs raised (status ERROR in their rows; runs that
+merely found no path do not count).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
@@ -23,7 +23,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help="UAV path pla
 out_console = Console()
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
-EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_RUN_ERRORS = 0, 1, 2, 3, 4
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
@@ -32,18 +32,9 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> None:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default))
+    from .encoding import write_json
 
-
-def _json_default(x):
-    import numpy as np
-
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+    write_json(path, data)
 
 
 def _weights_from(path: Path | None):
@@ -96,7 +87,7 @@ def plan(
     """Plan a global path (and refine it); writes plan.json (and trajectory.json)."""
     if not (math.isfinite(time_limit) and time_limit > 0):
         _fail(f"--time-limit: must be a number of seconds > 0, got {time_limit!r}")
-    from .core.api import plan as make_plan
+    from .api import plan as make_plan
     from .core.plan import Termination
     from .core.planners import REGISTRY
     from .io import load_scenario
@@ -167,7 +158,9 @@ def weights_cmd(
     report = weights_from_file(file, method=method, on_inconsistent="accept")
     data = report.to_dict()
     if as_json:
-        sys.stdout.write(json.dumps(data, indent=2, default=_json_default) + "\n")
+        from .encoding import dumps
+
+        sys.stdout.write(dumps(data) + "\n")
         return
     table = Table(title=f"AHP weights ({method})")
     table.add_column("criterion")
@@ -281,8 +274,7 @@ def study(
     plot: bool = typer.Option(True, "--plot/--no-plot", help="write tornado and scatter figures"),
 ) -> None:
     """A weight-sensitivity / Monte-Carlo study; rows stream to OUT/results.csv and a rerun resumes."""
-    from .weights.sensitivity import load_study, monte_carlo_stats, stability_intervals
-    from .weights.study_exec import read_results, run_study
+    from .studies import load_study, monte_carlo_stats, read_results, run_study, stability_intervals
 
     if local_cluster is not None and cluster is not None:
         _fail("--local-cluster and --cluster are exclusive; give one")
@@ -297,8 +289,8 @@ def study(
     summary = {"study": str(file), "total_runs": res.total, "already_done": res.already_done, "ran": res.ran,
                "no_path": res.no_path, "errors": res.errors, "wall_time_s": res.wall_time_s, "complete": res.complete,
                "monte_carlo": monte_carlo_stats(rows, variant=None),
-               "stability": [getattr(si, "__dict__", si) if not hasattr(si, "_asdict") else si._asdict() for si in stability_intervals(rows)]}
-    _write_json(out / "summary_study.json", _plain(summary))
+               "stability": stability_intervals(rows)}
+    _write_json(out / "summary_study.json", summary)
     out_console.print(f"study {st.name}: {res.ran} runs now, {res.already_done} already done, {res.total} in all "
                       f"({res.no_path} without path, {res.errors} errors); wrote {csv_path}")
     if plot and rows:
@@ -307,22 +299,12 @@ def study(
         if any(r.get("variant_kind") == "oat" for r in rows):
             plot_tornado(rows, out / "tornado.png")
         plot_scatter(rows, out / "scatter.png")
-
-
-def _plain(x):
-    import dataclasses
-
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return _plain(dataclasses.asdict(x))
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
-    if isinstance(x, float) and x != x:
-        return None
-    if isinstance(x, float) and x in (float("inf"), float("-inf")):
-        return None
-    return x
+    # Counted over the whole file: an errored row is never rerun, so a resumed study still reports it.
+    errored = [r for r in rows if r["status"] == "ERROR"]
+    if errored:
+        first = (errored[0]["message"] or "")[:200]
+        _fail(f"{len(errored)} of {len(rows)} runs raised (status ERROR in {csv_path}; delete those rows to rerun "
+              f"them); first: {first}", EXIT_RUN_ERRORS)
 
 
 @app.command()
@@ -360,11 +342,16 @@ def bench(
     quick: bool = typer.Option(False, "--quick", help="small budget"),
 ) -> None:
     """Run a benchmark suite; writes JSON and markdown under benchmarks/results/."""
-    try:
-        from benchmarks.__main__ import run_suite
-    except ImportError:
+    import importlib.util
+    import subprocess
+
+    # The benchmarks live in the source checkout, not in the installed package: run them as their own
+    # program (found on the path, never imported into this one).
+    if not (Path.cwd() / "benchmarks" / "__main__.py").is_file() and importlib.util.find_spec("benchmarks") is None:
         _fail("benchmarks are run from a source checkout: `python -m benchmarks SUITE` in the repository root")
-    run_suite(suite, quick=quick)
+    rc = subprocess.call([sys.executable, "-m", "benchmarks", suite, *(["--quick"] if quick else [])])
+    if rc:
+        raise typer.Exit(rc)
 
 
 def main() -> None:

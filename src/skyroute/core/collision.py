@@ -35,26 +35,14 @@ from .geometry import (
     sdf_gradient,
     union_sdf,
 )
+from .meshdist import MeshModel as _MeshModel
+from .meshdist import bvh_model as _bvh
+from .meshdist import mesh_unsigned_distance as mesh_unsigned_distance
 from .scenario import Scenario
 
 _CURVED = (Cone, Ellipsoid)  # convex primitives whose FCL (GJK) distances need refining
 SEGMENTS = 96  # facets per circle when a round shape must be tessellated (circumscribed: conservative)
 _SLAB = 1.0  # half-thickness (m) of the slab that embeds a 2D world in 3D
-
-
-class _MeshModel(fcl.BVHModel):
-    """A BVH model that keeps its triangles (m, 3, 3), so inside/outside can be decided by winding number."""
-
-    triangles_xyz: np.ndarray
-
-
-def _bvh(vertices: np.ndarray, triangles: np.ndarray) -> fcl.BVHModel:
-    model = _MeshModel()
-    model.triangles_xyz = np.asarray(vertices, float)[np.asarray(triangles, int)]
-    model.beginModel(len(vertices), len(triangles))
-    model.addSubModel(np.asarray(vertices, float), np.asarray(triangles, np.int32))
-    model.endModel()
-    return model
 
 
 def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -217,20 +205,6 @@ def terrain_mesh(scenario: Scenario, cells: int = 64) -> tuple[np.ndarray, np.nd
             a, b, d, e = r * n + c, r * n + c + 1, (r + 1) * n + c, (r + 1) * n + c + 1
             tris += [[a, b, e], [a, e, d], [n * n + a, n * n + e, n * n + b], [n * n + a, n * n + d, n * n + e]]
     return verts, np.asarray(tris, int)
-
-
-def mesh_unsigned_distance(mesh: Mesh, points: np.ndarray) -> np.ndarray:
-    """Unsigned distance (m) from points (n, 3) to a mesh surface, by FCL (cached BVH on the shape)."""
-    if mesh._fcl is None:
-        mesh._fcl = fcl.CollisionObject(_bvh(mesh.vertices, mesh.triangles), fcl.Transform())
-    req = fcl.DistanceRequest()
-    out = np.empty(len(points))
-    probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
-    for k, p in enumerate(np.asarray(points, float)):
-        probe.setTranslation(p)
-        d = fcl.distance(mesh._fcl, probe, req, fcl.DistanceResult())
-        out[k] = max(d, 0.0)  # touching or crossing the surface: distance 0
-    return out
 
 
 def capsule_object(a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:

@@ -38,7 +38,9 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 
 
-class _Model(BaseModel):
+class FrozenModel(BaseModel):
+    """Base of every file-format model: immutable, unknown keys rejected, compared by fields."""
+
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     def __eq__(self, other: object) -> bool:
@@ -48,6 +50,9 @@ class _Model(BaseModel):
         if type(self) is not type(other):
             return NotImplemented
         return all(getattr(self, k) == getattr(other, k) for k in type(self).model_fields)
+
+
+_Model = FrozenModel  # this module's short name for it
 
 
 # --------------------------------------------------------------------------------------------
@@ -485,7 +490,6 @@ class Mesh(Shape):
     scale: PositiveFloat = 1.0
     _vertices: np.ndarray = PrivateAttr()
     _triangles: np.ndarray = PrivateAttr()
-    _fcl: object = PrivateAttr(default=None)
 
     @property
     def dims(self):
@@ -543,7 +547,7 @@ class Mesh(Shape):
         return out
 
     def sdf(self, points):
-        from .collision import mesh_unsigned_distance
+        from .meshdist import mesh_unsigned_distance
 
         p = _as_points(points, 3)
         d = mesh_unsigned_distance(self, p)

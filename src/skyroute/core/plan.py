@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..encoding import to_jsonable
 from ..errors import SkyrouteError
 from .geometry import path_length
 
@@ -130,7 +131,7 @@ class Plan:
 
     def to_dict(self) -> dict:
         """The ``plan.json`` schema of DESIGN.md (non-finite numbers, e.g. an iteration where no ant arrived, as null)."""
-        return _jsonable({
+        return to_jsonable({
             "scenario": self.scenario_name,
             "planner": self.planner,
             "seed": self.seed,
@@ -171,17 +172,3 @@ def iterations_to_converge(history_best: np.ndarray, tol: float = 0.01) -> int |
     final = h[finite][-1]
     ok = np.flatnonzero(finite & (h <= final + tol * abs(final)))
     return int(ok[0]) + 1
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x

@@ -15,7 +15,8 @@ import numpy as np
 from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
 
 from ..errors import ScenarioError
-from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
+from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, union_sdf
+from .geometry import FrozenModel as _Model
 
 Vec = tuple[FiniteFloat, ...]
 

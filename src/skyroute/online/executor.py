@@ -26,8 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..core.geometry import arc_length
-from ..core.local import PotentialFieldBug2, Sensor
-from ..core.local._params import jsonable_params
+from ..core.local import PotentialFieldBug2, Sensor, jsonable_params
 from ..core.plan import Termination
 from ..core.scenario import Scenario
 from ..core.terms import Weights
@@ -210,7 +209,7 @@ def fly(
     ValueError
         Also: a ``trajectory`` that is not verified or does not run from this scenario's start to its goal.
     """
-    from ..core.api import plan as global_plan
+    from ..api import plan as global_plan
     from ..refine import refine
 
     _check(strategy, sensor, step_m, margin_m, replan_threshold, termination, weights, local_planner, scenario)

@@ -10,18 +10,8 @@ from typing import Any
 import numpy as np
 
 from ..core.geometry import path_length
-from ..core.plan import Plan, _jsonable
-
-
-def _json(x: Any) -> Any:
-    """JSON-ready data: arrays as lists, and non-finite numbers (inside arrays too) as None."""
-    if isinstance(x, dict):
-        return {str(k): _json(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _json(x.tolist())
-    return _jsonable(x)
+from ..core.plan import Plan
+from ..encoding import to_jsonable
 
 
 class FlightStatus(enum.StrEnum):
@@ -125,7 +115,7 @@ class Replan:
     verification: dict | None = None
 
     def to_dict(self) -> dict:
-        return _json({
+        return to_jsonable({
             "number": self.number, "strategy": self.strategy, "trigger": self.trigger, "time_s": self.time_s,
             "position": self.position, "accepted": self.accepted, "message": self.message,
             "wall_time_s": self.wall_time_s, "waypoints": self.waypoints,
@@ -246,7 +236,7 @@ class Flight:
     def to_dict(self) -> dict:
         """The ``flight.json`` schema: summary, flown arrays, events, replans, global plan and trajectory."""
         traj = self.global_trajectory
-        return _json({
+        return to_jsonable({
             "scenario": self.scenario_name,
             "strategy": self.strategy,
             "planner": self.planner,

@@ -20,8 +20,9 @@ import numpy as np
 
 from ..core.cost import CostBreakdown
 from ..core.geometry import path_length
-from ..core.plan import Plan, _jsonable
+from ..core.plan import Plan
 from ..core.scenario import Scenario
+from ..encoding import to_jsonable
 from ..errors import InfeasibleError, SolverError
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
 from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, course_deg, verify
@@ -184,7 +185,7 @@ class Trajectory:
             "verification": self.verification.to_dict(),
             "stages": [s.to_dict() for s in r.stages],
         })
-        return _jsonable(d)
+        return to_jsonable(d)
 
 
 def _length(p: np.ndarray) -> float:
@@ -223,6 +224,15 @@ def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple
     if margin is not None and not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
         raise ValueError(f"The 'margin' parameter of refine must be a float in the range [0, inf). Got {margin!r} instead.")
     return stages
+
+
+def check_options(*, n_waypoints: int | None = None, stages=STAGES, max_rounds: int = MAX_ROUNDS,
+                  margin: float | None = None, time_limit: float = TIME_LIMIT_S, **_other) -> None:
+    """Raise ValueError for an out-of-range option of :func:`refine`, before anything is built.
+
+    Options not checked here (``ipopt_options``, ``tolerances``, ...) are accepted as given.
+    """
+    _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
 
 
 def precheck(scenario: Scenario, l_min: float) -> str | None:

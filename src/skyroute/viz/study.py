@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..core.terms import TERMS
-from ..weights.sensitivity import SUCCESS, decode_path, tornado_data
+from ..studies.analysis import SUCCESS, decode_path, tornado_data
 from .world import draw_world, new_figure, plt, save
 
 
@@ -24,7 +24,7 @@ def plot_tornado(
     """Write a tornado chart (PNG) of ``metric`` at each weight's lowest and highest one-at-a-time factor.
 
     Bars start at the base value and are sorted by span, widest on top. Arguments as for
-    :func:`skyroute.weights.sensitivity.tornado_data`, whose entries are returned.
+    :func:`skyroute.studies.tornado_data`, whose entries are returned.
     """
     data = tornado_data(rows, metric=metric, scenario=scenario, planner=planner, refine=refine)
     fig, axes = new_figure(1, width=6.4, height=0.45 * max(len(data), 3) + 1.4)

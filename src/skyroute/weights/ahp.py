@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..checks import one_of
 from ..core.terms import TERMS, Weights
 from ..errors import BackendUnavailableError, InconsistentJudgmentsError, ScenarioError, SolverError
 
@@ -76,12 +77,8 @@ class JudgmentChange(NamedTuple):
     new: float
 
 
-def _check_option(name: str, value: object, options: Sequence[str]) -> None:
-    if value not in options:
-        raise ScenarioError(f"must be one of {list(options)}, got {value!r}", field=name)
-
-
-def _check_criteria(criteria: Sequence[str]) -> tuple[str, ...]:
+def check_criteria(criteria: Sequence[str]) -> tuple[str, ...]:
+    """Criterion names as a tuple: unique, non-empty, without '/', at most ``MAX_CRITERIA``."""
     if isinstance(criteria, str) or not isinstance(criteria, Sequence):
         raise ScenarioError(f"must be a list of names, got {criteria!r}", field="criteria")
     names = tuple(criteria)
@@ -101,7 +98,7 @@ def _check_criteria(criteria: Sequence[str]) -> tuple[str, ...]:
     return names
 
 
-def _parse_number(value: object, field: str) -> float:
+def parse_number(value: object, field: str) -> float:
     """A judgment or score as a float; strings such as ``"1/3"`` are read as fractions."""
     if isinstance(value, bool):
         raise ScenarioError(f"must be a number, got {value!r}", field=field)
@@ -193,7 +190,7 @@ class JudgmentMatrix:
     strict: bool = field(default=False, kw_only=True)
 
     def __post_init__(self) -> None:
-        criteria = _check_criteria(self.criteria)
+        criteria = check_criteria(self.criteria)
         n = len(criteria)
         try:
             a = np.array(self.values, dtype=float)
@@ -233,7 +230,7 @@ class JudgmentMatrix:
         Either orientation may be given (``"threat/length" = "1/5"``), but each pair only once, and
         every pair is required. Values may be numbers or fraction strings.
         """
-        criteria = _check_criteria(criteria)
+        criteria = check_criteria(criteria)
         n = len(criteria)
         a = np.ones((n, n))
         keys: dict[tuple[int, int], str] = {}
@@ -246,7 +243,7 @@ class JudgmentMatrix:
             if pair in keys:
                 raise ScenarioError(f'repeats the pair of "{keys[pair]}"; give each pair once', field=where)
             keys[pair] = key
-            value = _parse_number(raw, where)
+            value = parse_number(raw, where)
             if not (math.isfinite(value) and value > 0):
                 raise ScenarioError(f"must be a finite number > 0, got {raw!r}", field=where)
             a[i, j], a[j, i] = value, 1.0 / value
@@ -264,14 +261,14 @@ class JudgmentMatrix:
         ``s_ab + s_ba = 1``; give one or both sides of each match (``"a/a"``, if given, must be 0.5).
         Judgments are ``a_ab = s_ab / s_ba`` clipped to [1/9, 9], so a score of 0.9 or more means 9.
         """
-        criteria = _check_criteria(criteria)
+        criteria = check_criteria(criteria)
         n = len(criteria)
         s = np.full((n, n), np.nan)
         keys: dict[tuple[int, int], str] = {}
         for key, raw in scores.items():
             where = f'scores."{key}"'
             i, j = _parse_pair(key, criteria, where)
-            value = _parse_number(raw, where)
+            value = parse_number(raw, where)
             if not 0.0 <= value <= 1.0:
                 raise ScenarioError(
                     f"a match score must lie in [0, 1] (a match is worth 1 point), got {raw!r}", field=where
@@ -339,7 +336,8 @@ def _require_all_pairs(keys: Mapping[tuple[int, int], str], criteria: tuple[str,
         )
 
 
-def _to_weights(criteria: tuple[str, ...], weights: np.ndarray) -> Weights:
+def to_weights(criteria: tuple[str, ...], weights: np.ndarray) -> Weights:
+    """Priorities over the seven cost terms (any order of ``criteria``) as cost :class:`Weights`."""
     if sorted(criteria) != sorted(TERMS):
         raise ScenarioError(
             f"criteria {list(criteria)} are not the cost terms {list(TERMS)}; they cannot be cost weights",
@@ -366,7 +364,7 @@ class AHPResult:
 
     def as_weights(self) -> Weights:
         """The priorities as cost ``Weights`` (criteria must be the seven cost terms, in any order)."""
-        return _to_weights(self.criteria, self.weights)
+        return to_weights(self.criteria, self.weights)
 
     def as_dict(self) -> dict[str, float]:
         return dict(zip(self.criteria, self.weights.tolist(), strict=True))
@@ -462,8 +460,8 @@ def solve_ahp(
         ``CR >= cr_threshold`` with ``on_inconsistent="raise"``; names the judgments that fit the
         rest worst (largest ``|log a_ij - log(w_i / w_j)|``, listed in ``worst``) and carries ``cr``.
     """
-    _check_option("method", method, METHODS)
-    _check_option("on_inconsistent", on_inconsistent, ON_INCONSISTENT)
+    one_of(method, "method", METHODS)
+    one_of(on_inconsistent, "on_inconsistent", ON_INCONSISTENT)
     if (
         isinstance(cr_threshold, bool)
         or not isinstance(cr_threshold, int | float)
@@ -627,7 +625,7 @@ class GroupPriorities:
     consistent: bool
 
     def as_weights(self) -> Weights:
-        return _to_weights(self.criteria, self.weights)
+        return to_weights(self.criteria, self.weights)
 
 
 def aggregate_priorities(

@@ -34,6 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..checks import one_of
 from ..core.terms import TERMS, Weights
 from ..errors import InconsistentJudgmentsError, ScenarioError
 from .ahp import (
@@ -44,14 +45,13 @@ from .ahp import (
     JudgmentMatrix,
     JudgmentScaleWarning,
     Repair,
-    _check_criteria,
-    _check_option,
-    _parse_number,
-    _to_weights,
     aggregate_judgments,
     aggregate_priorities,
+    check_criteria,
+    parse_number,
     solve_ahp,
     suggest_repair,
+    to_weights,
 )
 
 FORMS = ("matrix", "judgments", "scores")
@@ -144,7 +144,7 @@ def _rows(value: object, n: int, where: str) -> np.ndarray:
         if not isinstance(row, list) or len(row) != n:
             raise ScenarioError(f"row must hold {n} numbers, one per criterion", field=f"{where}[{i}]")
         for j, entry in enumerate(row):
-            a[i, j] = _parse_number(entry, f"{where}[{i}][{j}]")
+            a[i, j] = parse_number(entry, f"{where}[{i}][{j}]")
     return a
 
 
@@ -213,7 +213,7 @@ def load_judgments(path: str | os.PathLike) -> JudgmentSet:
     data = _read_toml(source)
     _check_keys(data, _TOP_KEYS, "", source)
     try:
-        criteria = _check_criteria(data.get("criteria", TERMS))
+        criteria = check_criteria(data.get("criteria", TERMS))
     except ScenarioError as exc:
         raise _relocated(exc, source, "") from None
     form = _one_form(data, (*FORMS, "experts"), "", source)
@@ -294,7 +294,7 @@ class WeightsReport:
     experts: tuple[ExpertReport, ...]
 
     def as_weights(self) -> Weights:
-        return _to_weights(self.criteria, self.weights)
+        return to_weights(self.criteria, self.weights)
 
     def to_dict(self) -> dict:
         return {
@@ -361,12 +361,12 @@ def weights_from_file(
     InconsistentJudgmentsError
         With ``on_inconsistent="raise"``; the message starts with the file (and expert) name.
     """
-    _check_option("method", method, METHODS)
-    _check_option("on_inconsistent", on_inconsistent, ON_INCONSISTENT)
+    one_of(method, "method", METHODS)
+    one_of(on_inconsistent, "on_inconsistent", ON_INCONSISTENT)
     judgments = load_judgments(path)
     source = judgments.source
     if aggregation is not None:
-        _check_option("aggregation", aggregation, AGGREGATIONS)
+        one_of(aggregation, "aggregation", AGGREGATIONS)
     options = {"method": method, "cr_threshold": cr_threshold, "on_inconsistent": on_inconsistent}
 
     if not judgments.group:

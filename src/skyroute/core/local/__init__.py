@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ..plan import Status as Status
 from ..plan import Termination as Termination
+from ._params import jsonable_params as jsonable_params
 from ._stepper import Event as Event
 from ._stepper import EventKind as EventKind
 from ._stepper import LocalPlanner as LocalPlanner
@@ -34,6 +35,7 @@ __all__ = [
     "Status",
     "Termination",
     "default_termination",
+    "jsonable_params",
     "linear_target",
     "simulate",
 ]

@@ -126,10 +126,10 @@ class PotentialField(LocalPlanner):
 
     # ---- stepping --------------------------------------------------------------------------
 
-    def _start(self, ctx: RunContext) -> _APFState:
-        return _APFState(ctx.rng, _StallDetector(self.window, self.progress_tol, self.oscillation_ratio))
+    def _start(self, ctx: RunContext) -> APFState:
+        return APFState(ctx.rng, _StallDetector(self.window, self.progress_tol, self.oscillation_ratio))
 
-    def _propose(self, state: _APFState, view: View) -> tuple[np.ndarray, float, float, str | None]:
+    def _propose(self, state: APFState, view: View) -> tuple[np.ndarray, float, float, str | None]:
         """(unit direction, step length, |F_rep|, reason if stuck) for one APF step."""
         q, p = view.position, view.perception
         f_att, f_rep = self.forces(q, view.target, p)
@@ -151,7 +151,7 @@ class PotentialField(LocalPlanner):
         reason = state.detector.update(q, gap, length)
         return u, length, rep, reason
 
-    def _decide(self, state: _APFState, view: View) -> Decision:
+    def _decide(self, state: APFState, view: View) -> Decision:
         u, length, rep, stuck = self._propose(state, view)
         if stuck is not None:
             return Decision(None, 0.0, Mode.APF, rep, ((EventKind.LOCAL_MINIMUM, stuck),), Status.LOCAL_MINIMUM, stuck)
@@ -205,6 +205,8 @@ class _StallDetector:
 
 
 @dataclass
-class _APFState:
+class APFState:
+    """Per-run state of a potential-field planner (the hybrid planner carries one)."""
+
     rng: np.random.Generator
     detector: _StallDetector

@@ -11,7 +11,7 @@ from ..plan import Status
 from ..scenario import Scenario
 from ._params import InstanceOf, Interval, Param
 from ._stepper import Decision, EventKind, LocalPlanner, Mode, Perception, RunContext, View
-from .apf import PotentialField, _APFState
+from .apf import APFState, PotentialField
 from .bug2 import Bug2, FollowState, mline_side, require_2d
 
 
@@ -181,7 +181,7 @@ class PotentialFieldBug2(LocalPlanner):
 
 @dataclass
 class _HybridState:
-    apf: _APFState
+    apf: APFState
     budget: float
     timer: float = 0.0
     follow: FollowState | None = None

@@ -1,15 +1,19 @@
-"""The two-line entry point: ``plan(scenario)`` (then ``skyroute.refine(plan)``)."""
+"""The public entry points: ``plan(scenario)`` (then ``skyroute.refine(plan)``).
+
+This module sits above ``core`` (it reads scenario files through ``io``), so ``core`` never imports
+file formats.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
-from .plan import Plan, Termination
-from .planners import REGISTRY, make_planner
-from .problem import Problem
-from .scenario import Scenario
-from .terms import Weights
+from .core.plan import Plan, Termination
+from .core.planners import REGISTRY, make_planner
+from .core.problem import Problem
+from .core.scenario import Scenario
+from .core.terms import Weights
 
 
 def plan(
@@ -37,7 +41,7 @@ def plan(
     **params : planner hyperparameters
     """
     if not isinstance(scenario, Scenario):
-        from ..io import load_scenario
+        from .io import load_scenario
 
         scenario = load_scenario(scenario)
     if isinstance(weights, dict):

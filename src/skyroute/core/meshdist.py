@@ -1,0 +1,55 @@
+"""FCL distances to triangle meshes, shared by the exact shape distances (``geometry.Mesh.sdf``) and the
+collision world (``collision.py``) so that neither imports the other. Imports nothing of skyroute.
+
+This module owns the FCL objects it builds for mesh shapes: a cache keyed by the shape's identity,
+dropped when the shape is garbage-collected; nothing is stored on the shapes.
+"""
+
+from __future__ import annotations
+
+import weakref
+
+import fcl
+import numpy as np
+
+
+class MeshModel(fcl.BVHModel):
+    """A BVH model that keeps its triangles (m, 3, 3), so inside/outside can be decided by winding number."""
+
+    triangles_xyz: np.ndarray
+
+
+def bvh_model(vertices: np.ndarray, triangles: np.ndarray) -> MeshModel:
+    """FCL BVH of a triangle mesh: vertices (n, 3) in m, triangles (m, 3) vertex indices."""
+    model = MeshModel()
+    model.triangles_xyz = np.asarray(vertices, float)[np.asarray(triangles, int)]
+    model.beginModel(len(vertices), len(triangles))
+    model.addSubModel(np.asarray(vertices, float), np.asarray(triangles, np.int32))
+    model.endModel()
+    return model
+
+
+_OBJECTS: dict[int, fcl.CollisionObject] = {}
+
+
+def mesh_object(mesh) -> fcl.CollisionObject:
+    """The FCL object of a mesh shape (anything with ``vertices`` and ``triangles``), built once per shape."""
+    key = id(mesh)
+    obj = _OBJECTS.get(key)
+    if obj is None:
+        obj = _OBJECTS[key] = fcl.CollisionObject(bvh_model(mesh.vertices, mesh.triangles), fcl.Transform())
+        weakref.finalize(mesh, _OBJECTS.pop, key, None)  # an id is reused only after its object is gone
+    return obj
+
+
+def mesh_unsigned_distance(mesh, points: np.ndarray) -> np.ndarray:
+    """Unsigned distance (m) from points (n, 3) to a mesh shape's surface, by FCL (0 on or across it)."""
+    obj = mesh_object(mesh)
+    req = fcl.DistanceRequest()
+    out = np.empty(len(points))
+    probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
+    for k, p in enumerate(np.asarray(points, float)):
+        probe.setTranslation(p)
+        d = fcl.distance(obj, probe, req, fcl.DistanceResult())
+        out[k] = max(d, 0.0)  # touching or crossing the surface: distance 0
+    return out
