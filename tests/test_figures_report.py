@@ -19,7 +19,7 @@ from skyroute.report import STUDY_COLUMNS, build_report, num
 try:
     from skyroute.studies.study_exec import COLUMNS
 except ImportError:  # studies still live under weights/
-    from skyroute.weights.study_exec import COLUMNS
+    from skyroute.studies import COLUMNS
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

@@ -43,29 +43,16 @@ from .geometry import (
     union_sdf,
 )
 from .meshio import winding_numbers as _mesh_winding
-from .ground import IdentityCache, cell_size, segment_clearance
+from .ground import cell_size, segment_clearance
+from .meshdist import MeshModel as _MeshModel
+from .meshdist import bvh_model as _bvh
+from .meshdist import mesh_unsigned_distance as mesh_unsigned_distance
 from .scenario import Scenario
 
 _CURVED = (Cone, Ellipsoid)  # convex primitives whose FCL (GJK) distances need refining
 SEGMENTS = 96  # facets per circle when a round shape must be tessellated (circumscribed: conservative)
 _SLAB = 1.0  # half-thickness (m) of the slab that embeds a 2D world in 3D
 _TERRAIN_CELLS = 512  # cap on the cells per axis of an analytic terrain's distance mesh
-_FCL_OBJECTS = IdentityCache()  # FCL objects of scenario shapes (meshes), owned here
-
-
-class _MeshModel(fcl.BVHModel):
-    """A BVH model that keeps its triangles (m, 3, 3), so inside/outside can be decided by winding number."""
-
-    triangles_xyz: np.ndarray
-
-
-def _bvh(vertices: np.ndarray, triangles: np.ndarray) -> fcl.BVHModel:
-    model = _MeshModel()
-    model.triangles_xyz = np.asarray(vertices, float)[np.asarray(triangles, int)]
-    model.beginModel(len(vertices), len(triangles))
-    model.addSubModel(np.asarray(vertices, float), np.asarray(triangles, np.int32))
-    model.endModel()
-    return model
 
 
 def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -220,19 +207,6 @@ def terrain_mesh(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     d, e = a + nx, b + nx
     tris = np.vstack([np.column_stack([a, b, e]), np.column_stack([a, e, d])])
     return np.column_stack([gx.ravel(), gy.ravel(), gz]), tris
-
-
-def mesh_unsigned_distance(mesh: Mesh, points: np.ndarray) -> np.ndarray:
-    """Unsigned distance (m) from points (n, 3) to a mesh surface, by FCL (its BVH cached by this module)."""
-    obj = _FCL_OBJECTS.get(mesh, "bvh", lambda: fcl.CollisionObject(_bvh(mesh.vertices, mesh.triangles), fcl.Transform()))
-    req = fcl.DistanceRequest()
-    out = np.empty(len(points))
-    probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
-    for k, p in enumerate(np.asarray(points, float)):
-        probe.setTranslation(p)
-        d = fcl.distance(obj, probe, req, fcl.DistanceResult())
-        out[k] = max(d, 0.0)  # touching or crossing the surface: distance 0
-    return out
 
 
 def capsule_object(a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:

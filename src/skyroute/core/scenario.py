@@ -17,7 +17,8 @@ from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_
 
 from ..errors import ScenarioError
 from ..limits import LENGTH_MIN_M
-from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
+from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, union_sdf
+from .geometry import FrozenModel as _Model
 
 Vec = tuple[FiniteFloat, ...]
 # The local heightmap (x, y, z) that skyroute.geo sampled from a `terrain.dem` GeoTIFF while a scenario
