@@ -33,10 +33,11 @@ geo = geodetic_waypoints(scenario, traj.waypoints)
 print("first waypoints (lat, lon, alt AMSL):", np.round(geo[:3], 6).tolist())
 """),
         new_code_cell("""\
-from skyroute.viz.geo import plot_map, plot_3d_html
-plot_map(scenario, traj.waypoints, OUT / "geo_map.png")
-plot_3d_html(scenario, traj.waypoints, OUT / "geo_3d.html")
-display(Image(filename=str(OUT / "geo_map.png")))
+from skyroute.viz.refine import plot_trajectory
+from skyroute.viz.view3d import write_view
+plot_trajectory(traj, plan, OUT / "geo_trajectory.png")  # top view over the DEM's hillshade
+write_view(scenario, OUT / "geo_view3d.html", plan=plan.waypoints, trajectory=traj.waypoints)
+display(Image(filename=str(OUT / "geo_trajectory.png")))
 """),
         new_markdown_cell("## Check the route against the source files\n\nIndependently of skyroute's terrain and zone "
                           "models: the DEM's own pixels, and the GeoJSON / KML polygons in lat/lon with shapely."),

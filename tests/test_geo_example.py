@@ -17,19 +17,21 @@ EXAMPLE = ROOT / "examples" / "geo_valley.toml"
 CLI = [sys.executable, "-c", "from skyroute.cli import main; main()"]
 
 
-def test_map_and_3d_view_show_every_zone(tmp_path):
+def test_top_and_3d_views_show_the_dem_and_every_zone(tmp_path):
     from matplotlib.image import imread
 
-    from skyroute.viz.geo import plot_3d_html, plot_map
+    from skyroute.viz.view3d import write_view
+    from skyroute.viz.world import draw_world, new_figure, save
 
     s = load_scenario(EXAMPLE)
     w = np.vstack([s.start_point, s.goal_point])
-    plot_map(s, w, tmp_path / "map.png")
-    plot_3d_html(s, w, tmp_path / "v.html")
+    fig, axes = new_figure(1)
+    draw_world(axes[0][0], s)  # hillshade of the DEM grid under the zones
+    save(fig, tmp_path / "map.png")
     img = imread(tmp_path / "map.png")
-    assert img.shape[0] > 400 and img.shape[1] > 400 and img[..., :3].std() > 0.05  # a shaded map, not blank
-    html = (tmp_path / "v.html").read_text()
-    assert all(f'"name":"{z.name}"' in html for z in s.no_fly) and '"type":"surface"' in html
+    assert img[..., :3].std() > 0.05  # a shaded map, not a blank page
+    html = write_view(s, tmp_path / "v.html", trajectory=w).read_text()
+    assert all(f"no-fly {z.label(i)}" in html for i, z in enumerate(s.no_fly)) and '"type":"surface"' in html
 
 
 @pytest.mark.slow
@@ -44,7 +46,7 @@ def test_geo_example_plans_refines_and_exports(tmp_path):
     assert traj["verification"]["ok"] and len(traj["geodetic"]) == len(traj["waypoints"])
     check = check_route(tmp_path / "trajectory.json", EXAMPLE)
     assert check["min_clearance_above_dem_m"] > 0 and not check["zones_entered"]
-    assert (tmp_path / "trajectory_map.png").is_file() and (tmp_path / "trajectory_3d.html").is_file()
+    assert all((tmp_path / f).is_file() for f in ("trajectory.png", "side.png", "view3d.html"))
     proc = subprocess.run([*CLI, "export", str(tmp_path / "trajectory.json"), "--format", "qgc"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     items = json.loads((tmp_path / "trajectory.plan").read_text())["mission"]["items"]
