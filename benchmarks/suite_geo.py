@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
@@ -131,11 +132,12 @@ def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         for k in range(runs):
+            load = os.getloadavg()[0]  # other processes on the machine stretch wall time, not CPU time
             proc, wall, cpu = _timed([*CLI, "plan", str(EXAMPLE), "--refine", "--out", str(out)])
             traj = json.loads((out / "trajectory.json").read_text()) if (out / "trajectory.json").is_file() else {}
             rows.append({"run": k + 1, "exit": proc.returncode, "status": traj.get("status"), "wall s": round(wall, 3),
                          "cpu s": round(cpu, 3), "length m": round(traj.get("length", float("nan")), 1),
-                         "samples": len(traj.get("waypoints", []))})
+                         "samples": len(traj.get("waypoints", [])), "load avg": round(load, 1)})
         check = check_route(out / "trajectory.json", EXAMPLE)
         subprocess.run([*CLI, "export", str(out / "trajectory.json"), "--format", "qgc"], cwd=ROOT, check=True, capture_output=True)
         subprocess.run([*CLI, "export", str(out / "trajectory.json"), "--format", "ardupilot"], cwd=ROOT, check=True, capture_output=True)
