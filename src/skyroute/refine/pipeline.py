@@ -20,8 +20,9 @@ import numpy as np
 
 from ..core.cost import CostBreakdown
 from ..core.geometry import path_length
-from ..core.plan import Plan, _jsonable
+from ..core.plan import Plan
 from ..core.scenario import Scenario
+from ..encoding import to_jsonable
 from ..errors import InfeasibleError, SolverError
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
 from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, course_deg, verify
@@ -133,7 +134,8 @@ class Trajectory:
     Attributes
     ----------
     waypoints : (N, dim) float array, m (ENU)
-    times : (N,) float array, s, at the vehicle's speed from the start
+    times : (N,) float array, s from the start, flown at constant airspeed ``vehicle.speed`` (a verified
+        trajectory keeps every climb within ``vehicle.max_climb_rate`` at that speed); ``flight_time_s`` is the last
     courses_deg : (N-1,) float array, course of each segment (deg clockwise from north)
     climb_deg : (N-1,) float array, flight-path angle of each segment (deg, up positive; 0 in 2D)
     report : SolveReport
@@ -160,6 +162,11 @@ class Trajectory:
         """Path length (m)."""
         return _length(self.waypoints)
 
+    @property
+    def flight_time_s(self) -> float:
+        """Time (s) from the start to the goal at ``vehicle.speed``."""
+        return float(self.times[-1]) if len(self.times) else 0.0
+
     def __bool__(self) -> bool:
         return bool(self.report.status)
 
@@ -176,6 +183,7 @@ class Trajectory:
             "cost": r.cost_after.to_dict(),
             "cost_before": r.cost_before.to_dict(),
             "times": self.times.tolist(),
+            "flight_time_s": self.flight_time_s,
             "courses_deg": self.courses_deg.tolist(),
             "climb_deg": self.climb_deg.tolist(),
             "solve": {"status": r.status.value, "stage": self.stage, "backend": r.backend, "iterations": r.iterations,
@@ -184,7 +192,13 @@ class Trajectory:
             "verification": self.verification.to_dict(),
             "stages": [s.to_dict() for s in r.stages],
         })
-        return _jsonable(d)
+        return to_jsonable(d)
+
+
+def timestamps(path: np.ndarray, speed: float) -> np.ndarray:
+    """Time (s) at each waypoint of ``path`` (N, dim) m flown at constant airspeed ``speed`` (m/s)."""
+    seg = np.diff(np.asarray(path, float), axis=0)
+    return np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / float(speed)
 
 
 def _length(p: np.ndarray) -> float:
@@ -223,6 +237,15 @@ def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple
     if margin is not None and not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
         raise ValueError(f"The 'margin' parameter of refine must be a float in the range [0, inf). Got {margin!r} instead.")
     return stages
+
+
+def check_options(*, n_waypoints: int | None = None, stages=STAGES, max_rounds: int = MAX_ROUNDS,
+                  margin: float | None = None, time_limit: float = TIME_LIMIT_S, **_other) -> None:
+    """Raise ValueError for an out-of-range option of :func:`refine`, before anything is built.
+
+    Options not checked here (``ipopt_options``, ``tolerances``, ...) are accepted as given.
+    """
+    _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
 
 
 def precheck(scenario: Scenario, l_min: float) -> str | None:
@@ -272,7 +295,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     plan : Plan
         A plan with a path and its ``problem`` (any planner: lattice, aco, aca).
     n_waypoints : int, optional
-        N; default 40 in 2D, 60 in 3D, fewer when ``min_turn_radius`` forces a longer spacing.
+        N; default 40 in 2D, 60 in 3D, fewer when the vehicle's turn radius limit forces a longer spacing.
     stages : tuple of str
         Ordered subset of ``("resample", "smooth", "nlp")`` starting with ``"resample"``.
     ipopt_options : dict, optional
@@ -438,7 +461,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     chosen, status, message = _choose(records, check, nlp_message, infeasible, binding, reason is not None)
     p = chosen.waypoints
     seg = np.diff(p, axis=0)
-    times = np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / scenario.vehicle.speed
+    times = timestamps(p, scenario.vehicle.speed)
     report = SolveReport(
         status=status, message=message, backend={"nlp": "ipopt", "smooth": "osqp"}.get(chosen.name, "none"),
         iterations=iterations, solve_time_s=solve_time, wall_time_s=time.perf_counter() - t_start, rounds=rounds,
@@ -484,4 +507,4 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
 
 # Re-exported for callers who format angles like the report does.
 __all__ = ["refine", "Trajectory", "SolveReport", "RefineStatus", "StageRecord", "precheck", "default_margin",
-           "angle_diff_deg"]
+           "angle_diff_deg", "timestamps"]
