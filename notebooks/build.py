@@ -159,26 +159,16 @@ display(Image(filename=str(OUT / "routes.png")))
 ]
 
 PAPER_A_DISCUSSION = """\
-**What is reproduced and what is not, and why.**
-
-* *Fewer inflections* (Paper A: 9 against 11) and, in 3D, *a cheaper path than ACO* hold: the field's pull
-  along the resultant force straightens the walks, and in the cone world, where 1/d says nothing about the
-  cones, the repulsion keeps ants off them.
-* *Faster convergence* holds in 2D but not in 3D, where ACA keeps improving longer (its median final best
-  comes later than ACO's, still before iteration 40 as Paper A reports).
-* *Cheaper than ACO* does not hold in 2D: the paired costs are a coin flip (see the Wilcoxon p-value).
-* *Near the lattice optimum* fails by a factor of about two in both worlds. The cause is sampling, not the
-  pheromone rule: the cheapest lattice route of paper_2d runs along the world's north and east edges
-  (no obstacle ramps there), 10 m longer than the straight line, and the paper's step rule draws it with
-  probability about 1e-11 (ACO) or 1e-30 (ACA, whose attraction pulls harder towards the diagonal) per
-  walk, printed below; 30 ants x 50 iterations is 1,500 walks, so no run ever walks that corridor and no
-  pheromone update can reinforce it. Every setting of `rho`, `alpha`, `beta`, `xi`, the pheromone bounds,
-  the deposit rule (iteration-best, global-best, both) and MAX-MIN restarts we tried ended in the same
-  diagonal corridor (best run 1.96 x the optimum; `benchmarks/README.md`, "Colony tuning"). Paper A's own
-  costs are not published, so its "lower minimum path cost" may hold against its own ACO on its own
-  world without contradicting this.
-* The default heuristic (`heuristic="cost-to-go"`) is what the library uses: it walks the optimum with
-  probability about 0.5 per ant on paper_2d.
+**Why the colonies end far above the lattice optimum.** The cause is sampling, not the pheromone rule.
+Under Paper A's step rule one first-iteration ant walks the lattice optimum with the probability printed
+below (log10 P), and a run has 30 x 50 = 1,500 walks: the optimum's corridor is practically never walked,
+so no pheromone update can reinforce it, and the colony refines the corridors `1/d` and the field do
+draw (towards the straight line). Every setting of `rho`, `alpha`, `beta`, `xi`, the pheromone bounds, the
+deposit rule (iteration-best, global-best, both) and MAX-MIN restarts we tried stayed in those corridors
+(`benchmarks/README.md`, "Colony tuning"; that sweep ran before the boundary ramp entered the cost
+model). The default heuristic (`heuristic="cost-to-go"`, what the library uses) walks the optimum with
+the probability printed last. Paper A's own costs are not published, so its "lower minimum path cost"
+may hold against its own ACO on its own world without contradicting these figures.
 """
 
 PAPER_REPRODUCTION = [
@@ -271,6 +261,12 @@ claims = RES["tables"]["Paper A claims, ACA against ACO"]
 print(f"{'world':9s} | {'claim':70s} | {'our figure':32s} | reproduced")
 for c in claims:
     print(f"{c['world']:9s} | {c['claim'].split(': ', 1)[1]:70s} | {c['our figure']:32s} | {'yes' if c['reproduced'] else 'NO'}")
+"""),
+    new_code_cell("""\
+held = [c for c in claims if c["reproduced"]]
+print(f"reproduced {len(held)} of {len(claims)} claims:")
+for c in claims:
+    print(("  yes " if c["reproduced"] else "  NO  ") + c["world"] + ": " + c["claim"].split(": ", 1)[1] + " -- " + c["our figure"])
 """),
     new_markdown_cell(PAPER_A_DISCUSSION),
     new_code_cell("""\
