@@ -395,3 +395,14 @@ def test_random_valid_scenarios_round_trip_through_every_format(data, tmp_path):
         again = load_scenario(path)
         assert again == scenario, fmt
         assert again.model_dump() == scenario.model_dump(), fmt
+
+
+def test_a_hostile_name_stays_one_escaped_line(tmp_path, capsys, fresh_limits):
+    # Newlines and rich markup in a name are shown as text: no fake traceback line, no markup error.
+    name = "x\nTraceback (most recent call last):\n[/bold] [red]y"
+    (tmp_path / "w.json").write_text(json.dumps(_with(BASE2, name=name)))
+    for argv in (["validate", str(tmp_path / "w.json")], ["plan", str(tmp_path / "w.json"), "--out", str(tmp_path / "o")]):
+        code, err, _ = run_in_process(argv, capsys)
+        assert code == 0, err
+        assert not any(line.startswith("Traceback") for line in err.splitlines()), err
+    assert json.loads((tmp_path / "o" / "plan.json").read_text())["scenario"] == name

@@ -58,6 +58,15 @@ def _check_out(out: Path, option: str = "--out") -> None:
         _fail(f"{option}: cannot write to {out}: {exc.strerror or exc}; give a writable folder")
 
 
+def _shown(text: str, width: int = 80) -> str:
+    """A user-given name for rich output: one line, cut, with markup escaped (``[bold]`` in a name is text)."""
+    from rich.markup import escape
+
+    from .limits import one_line
+
+    return escape(one_line(str(text), width))
+
+
 def _set_limits(max_lattice_points: int | None, allow_outside_paths: bool) -> None:
     from . import limits
     from .core.meshio import allow_outside_paths as allow
@@ -99,7 +108,7 @@ def validate(
 
     _set_limits(None, allow_outside_paths)
     s = load_scenario(file)
-    table = Table(title=f"{s.name} ({file})", show_header=False)
+    table = Table(title=f"{_shown(s.name)} ({_shown(str(file))})", show_header=False)
     table.add_row("dimension", f"{s.dim}D, bounds {list(s.bounds.min)} .. {list(s.bounds.max)} m")
     course = f", course {s.start.course_deg} deg" if s.start.course_deg is not None else ""
     table.add_row("start", f"{list(s.start.position)}{course}")
@@ -155,7 +164,7 @@ def plan(
         from .core.lattice import check_size
 
         check_size(scenario, resolution)  # the lattice's size, before the lattice (and any weights) is built
-    with err_console.status(f"planning {scenario.name} with {planner}..."):
+    with err_console.status(f"planning {_shown(scenario.name)} with {planner}..."):
         result = make_plan(scenario, planner, weights=w, seed=seed, resolution=resolution, termination=term)
     data = result.to_dict()
     data["scenario_file"] = str(Path(file).resolve())
@@ -187,7 +196,7 @@ def plan(
 
 
 def _print_plan(result, path: Path) -> None:
-    table = Table(title=f"{result.planner} on {result.scenario_name}: {result.status.value}")
+    table = Table(title=f"{result.planner} on {_shown(result.scenario_name)}: {result.status.value}")
     table.add_column("term")
     table.add_column("raw", justify="right")
     table.add_column("normalised", justify="right")
@@ -259,10 +268,10 @@ def simulate(
     if faults or no_expanded:
         sensor = Sensor(detection_range=detection, fault_range=fault_range, faults=tuple(faults),
                         dead_reckoning=None if no_expanded else "flown")
-    with err_console.status(f"simulating {planner} on {scenario.name}..."):
+    with err_console.status(f"simulating {planner} on {_shown(scenario.name)}..."):
         sim = run_simulation(scenario, planners[planner](), sensor=sensor, seed=seed)
     _write_json(out / "simulation.json", sim.to_dict())
-    out_console.print(f"{planner} on {scenario.name}: [bold]{sim.status.value}[/bold] — length {sim.length:.2f} m, "
+    out_console.print(f"{planner} on {_shown(scenario.name)}: [bold]{sim.status.value}[/bold] — length {sim.length:.2f} m, "
                       f"flight {sim.flight_time_s:.1f} s, min clearance {sim.min_clearance:.3f} m; wrote {out / 'simulation.json'}")
     if plot:
         from .viz.local import plot_repulsion_distance, plot_simulation
@@ -298,11 +307,11 @@ def fly(
     faults = [_parse_fault(item) for item in fault or []]
     scenario = load_scenario(file)
     sensor = Sensor(faults=tuple(faults)) if faults else None
-    with err_console.status(f"flying {scenario.name} ({strategy})..."):
+    with err_console.status(f"flying {_shown(scenario.name)} ({strategy})..."):
         flight = run_flight(scenario, strategy=strategy, sensor=sensor, planner=planner, seed=seed)
     _write_json(out / "flight.json", flight.to_dict())
     n_replans = len(flight.pieces)
-    out_console.print(f"{scenario.name} ({strategy}): [bold]{flight.status.value}[/bold] — {flight.message}; "
+    out_console.print(f"{_shown(scenario.name)} ({strategy}): [bold]{flight.status.value}[/bold] — {flight.message}; "
                       f"{n_replans} replanned piece(s); wrote {out / 'flight.json'}")
     if plot:
         from .viz.online import write_figures
