@@ -26,7 +26,13 @@ from hypothesis import strategies as st
 from skyroute import limits
 from skyroute.cli import main
 from skyroute.core.collision import extrude_polygon
-from skyroute.core.meshio import ALLOW_OUTSIDE_ENV, exact_winding_numbers, icosphere, winding_numbers, write_obj
+from skyroute.core.meshio import (
+    ALLOW_OUTSIDE_ENV,
+    exact_winding_numbers,
+    icosphere,
+    winding_numbers,
+    write_obj,
+)
 from skyroute.io import load_scenario, save_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -110,8 +110,6 @@ def parse_document(text: str, fmt: str, *, source: str | None = None) -> Any:
         elif fmt == "json":
             data = json.loads(text)
         else:
-            import yaml
-
             loader = _BoundedLoader.get()(text)
             loader.name = source or "<string>"
             try:
@@ -141,7 +139,7 @@ def check_document(data: Any, *, source: str | None = None) -> None:
     depth_bound = limits.limit("nesting_depth")
     depth = limits.nesting_depth(data, depth_bound)
     limits.check("nesting_depth", depth, field="(document)", source=source)
-    chars, items = limits.limit("string_chars"), limits.limit("list_items")
+    chars = limits.limit("string_chars")
     stack: list[tuple[Any, str]] = [(data, "")]
     while stack:
         node, path = stack.pop()

@@ -222,6 +222,11 @@ class _RayIndex:
 _INDEX: dict[int, tuple[weakref.ref, _RayIndex]] = {}
 
 
+def _forget(key: int, cache: dict):
+    """Weakref callback dropping ``cache[key]`` (bound now: module globals are gone at interpreter exit)."""
+    return lambda _: cache.pop(key, None)
+
+
 def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Winding number of points (n, 3) about a closed triangle mesh (m, 3, 3): +-1 inside (by orientation), 0 outside.
 
@@ -233,7 +238,7 @@ def winding_numbers(triangles_xyz: np.ndarray, points: np.ndarray) -> np.ndarray
     if entry is None or entry[0]() is not tri:
         index = _RayIndex(tri)
         try:
-            ref = weakref.ref(tri, lambda _, key=id(tri), cache=_INDEX: cache.pop(key, None))
+            ref = weakref.ref(tri, _forget(id(tri), _INDEX))
             _INDEX[id(tri)] = (ref, index)
         except TypeError:  # not weak-referenceable: no caching
             pass
