@@ -77,6 +77,34 @@ assert v.collision_free
 plot_trajectory(traj3, plan3, OUT / "ptr_3d.png")
 display(Image(filename=str(OUT / "ptr_3d.png")))
 """),
+    new_markdown_cell("From the side: the route's altitude over the ground (sampled at the terrain's resolution) and the "
+                      "vertical section of every cone under it, so a route over a cone is seen to pass above it. The "
+                      "interactive 3D view (terrain, solids, plan, trajectory) is a self-contained HTML file."),
+    new_code_cell("""\
+from skyroute.viz.side import plot_side, side_profile
+from skyroute.viz.view3d import write_view
+plot_side(s3, traj3.waypoints, OUT / "ptr_3d_side.png")
+display(Image(filename=str(OUT / "ptr_3d_side.png")))
+prof = side_profile(s3, traj3.waypoints)
+clear_above = prof.points[:, 2] - prof.ground
+print(f"lowest height above the ground along the route: {clear_above.min():.0f} m")
+assert clear_above.min() > 0
+html = write_view(s3, OUT / "ptr_3d_view.html", plan=plan3.waypoints, trajectory=traj3.waypoints)
+print(f"3D view: {html.name}, {html.stat().st_size / 1e6:.1f} MB, opens offline")
+"""),
+    new_markdown_cell("## Convergence over seeds\n\nACA on the 2D world with three seeds: the mean of the best cost "
+                      "(solid) and of each iteration's mean (dashed), with the min-max spread over seeds shaded."),
+    new_code_cell("""\
+from skyroute.viz.plan import convergence_bands, plot_convergence
+problem = skyroute.Problem.build(scenario, resolution=1.0)
+runs = [skyroute.plan(scenario, "aca", seed=k, problem=problem, termination=skyroute.Termination(max_iterations=8 if QUICK else 30))
+        for k in range(3)]
+plot_convergence({"aca": runs}, OUT / "ptr_convergence.png")
+display(Image(filename=str(OUT / "ptr_convergence.png")))
+b = convergence_bands(runs)
+assert np.all(np.diff(b["best_mean"]) <= 1e-12)  # the best so far never gets worse, on average either
+print(f"best after {len(b['iteration'])} iterations: {b['best_mean'][-1]:.4f} (spread {b['best_hi'][-1] - b['best_lo'][-1]:.4f})")
+"""),
 ]
 
 WEIGHT_SENSITIVITY = [
@@ -94,13 +122,17 @@ assert np.allclose(paper.as_weights().as_array(), skyroute.Weights.paper_default
 bad = load_judgments(EX / "judgments_inconsistent.toml")
 res = solve_ahp(bad.matrix, on_inconsistent="accept")
 fix = suggest_repair(bad.matrix)
-print(f"CR = {res.cr:.3f}; repair:", fix.changes, f"-> CR = {fix.cr:.4f}")
+for c in fix.changes:
+    print(f"revise {c.i}/{c.j}: {c.old:.3g} -> {c.new:g}")
+print(f"CR {res.cr:.3f} -> {fix.cr:.4f}")
 assert res.cr >= 0.1 and fix.cr < 0.1 and len(fix.changes) == 1
 """),
+    new_markdown_cell("On the command line, `skyroute weights examples/judgments_inconsistent.toml` stops with exit code 2 "
+                      "and prints this repair as lines to paste into the file; `--repair` writes "
+                      "`judgments_inconsistent.repaired.toml` and prints its weights."),
     new_markdown_cell("## A one-at-a-time and Dirichlet study on paper_2d (lattice optimum per variant)"),
     new_code_cell("""\
-from skyroute.weights.sensitivity import load_study, stability_intervals, monte_carlo_stats
-from skyroute.weights.study_exec import run_study, read_results
+from skyroute.studies import load_study, stability_intervals, monte_carlo_stats, run_study, read_results
 study = load_study(EX / "paper_2d_study.toml")
 csv_path = OUT / "study_paper_2d.csv"
 run = run_study(study, csv_path, executor="serial" if QUICK else "process", progress=False, max_runs=30 if QUICK else None)
@@ -119,61 +151,137 @@ display(Image(filename=str(OUT / "tornado.png")))
 plot_scatter(rows, OUT / "scatter.png")
 display(Image(filename=str(OUT / "scatter.png")))
 """),
+    new_code_cell("""\
+from skyroute.viz.study import plot_routes
+plot_routes(rows, skyroute.load_scenario(EX / "paper_2d.toml"), OUT / "routes.png")
+display(Image(filename=str(OUT / "routes.png")))
+"""),
 ]
 
+PAPER_A_DISCUSSION = """\
+**What is reproduced and what is not, and why.**
+
+* *Fewer inflections* (Paper A: 9 against 11) and, in 3D, *a cheaper path than ACO* hold: the field's pull
+  along the resultant force straightens the walks, and in the cone world, where 1/d says nothing about the
+  cones, the repulsion keeps ants off them.
+* *Faster convergence* holds in 2D but not in 3D, where ACA keeps improving longer (its median final best
+  comes later than ACO's, still before iteration 40 as Paper A reports).
+* *Cheaper than ACO* does not hold in 2D: the paired costs are a coin flip (see the Wilcoxon p-value).
+* *Near the lattice optimum* fails by a factor of about two in both worlds. The cause is sampling, not the
+  pheromone rule: the cheapest lattice route of paper_2d runs along the world's north and east edges
+  (no obstacle ramps there), 10 m longer than the straight line, and the paper's step rule draws it with
+  probability about 1e-11 (ACO) or 1e-30 (ACA, whose attraction pulls harder towards the diagonal) per
+  walk, printed below; 30 ants x 50 iterations is 1,500 walks, so no run ever walks that corridor and no
+  pheromone update can reinforce it. Every setting of `rho`, `alpha`, `beta`, `xi`, the pheromone bounds,
+  the deposit rule (iteration-best, global-best, both) and MAX-MIN restarts we tried ended in the same
+  diagonal corridor (best run 1.96 x the optimum; `benchmarks/README.md`, "Colony tuning"). Paper A's own
+  costs are not published, so its "lower minimum path cost" may hold against its own ACO on its own
+  world without contradicting this.
+* The default heuristic (`heuristic="cost-to-go"`) is what the library uses: it walks the optimum with
+  probability about 0.5 per ant on paper_2d.
+"""
+
 PAPER_REPRODUCTION = [
-    new_markdown_cell("# Reproducing the papers\n\nPaper A: ACO against the ACA hybrid at the same budget (Fig. 6, "
-                      "Figs. 10-11, Tables 5-7: mean, max and best cost over ten runs). Paper B: APF, Bug2 and the "
-                      "improved APF+Bug2 on the large wall (Table 4) and the sensor-failure experiments (Table 5)."),
+    new_markdown_cell("# Reproducing the papers\n\nPaper A: ACO against the ACA hybrid at the same budget, with Paper A's "
+                      "own heuristic (Fig. 6, Figs. 7-11, the inflection counts of Figs. 4-5). Paper B: APF, Bug2 and the "
+                      "improved APF+Bug2 on the large wall (Table 4) and the sensor-failure experiments (Table 5).\n\n"
+                      "The Paper A figures below come from the committed colony benchmark "
+                      "(`python -m benchmarks colony`, `benchmarks/results/colony.json`: 30 paired seeds per world, "
+                      "30 ants x 50 iterations); a few of its runs are repeated live here."),
     new_code_cell(SETUP),
-    new_markdown_cell("## Paper A, 2D"),
+    new_markdown_cell("## Paper A as written: `heuristic=\"paper\"`\n\n"
+                      "`eta = 1/d(j, goal)` (Eq. 18), heading-blind, 8-connected in 2D (26 in 3D); the allowed set of Eq. 15 "
+                      "leaves out moves that turn beyond the 45 deg lattice turn allowance (the turn penalty `K_T` as a hard "
+                      "rule); ACA adds `a_eff * lambda * |F| * max(cos theta, 0)` to `eta` (Eq. 24), with the control factor "
+                      "`a_eff = max(0.2, d/D * (K-k)/K)`; pheromone update of Eq. 17 on the iteration-best and global-best "
+                      "paths. Costs are the seven-term objective of our cost model, so the reference is the exact lattice "
+                      "optimum (`LatticeSearch`), a lower bound of every colony's cost."),
+    new_code_cell("""\
+import json
+RES = json.loads((ROOT / "benchmarks" / "results" / "colony.json").read_text())
+rows = RES["tables"]["Paper A as written (heuristic='paper'), paired seeds"]
+for r in rows:
+    print(f"{r['world']:9s} {r['planner']}: median {r['median ratio']:.3f} x optimum (best {r['best ratio']:.3f}, worst "
+          f"{r['worst ratio']:.3f}), iterations to final best {r['median iterations to final best']:g}, "
+          f"inflections {r['median inflections']:g}, {r['seeds']} seeds")
+"""),
+    new_markdown_cell("A few of those runs, repeated here (same seeds, same code: the same numbers unless the cost model "
+                      "changed since the benchmark was run):"),
     new_code_cell("""\
 scenario = skyroute.load_scenario(EX / "paper_2d.toml")
 problem = skyroute.Problem.build(scenario, resolution=1.0)
 optimum = skyroute.plan(scenario, "lattice", problem=problem)
-seeds = range(3 if QUICK else 10)
-runs = {name: [skyroute.plan(scenario, name, problem=problem, seed=s) for s in seeds] for name in ("aco", "aca")}
-print(f"lattice optimum {optimum.cost.objective:.5f}")
-for name, plans in runs.items():
-    c = np.array([p.cost.objective for p in plans])
-    it = [p.iterations_to_converge for p in plans]
-    print(f"{name}: mean {c.mean():.5f}  max {c.max():.5f}  best {c.min():.5f}  ratio to optimum {np.median(c) / optimum.cost.objective:.4f}  "
-          f"median iterations to converge {np.median(it):.0f}  inflections {np.median([p.inflection_points for p in plans]):.0f}")
-aca_med = np.median([p.cost.objective for p in runs["aca"]])
-assert aca_med <= 1.01 * optimum.cost.objective + 1e-12  # the issue's target on paper_2d
-assert all(p.cost.objective >= optimum.cost.objective - 1e-9 for ps in runs.values() for p in ps)  # optimum is a lower bound
+live = {name: [skyroute.plan(scenario, name, problem=problem, seed=s, heuristic="paper") for s in range(3)] for name in ("aco", "aca")}
+for name, plans in live.items():
+    print(name, [round(p.cost.objective / optimum.cost.objective, 3) for p in plans], "x optimum, inflections",
+          [p.inflection_points for p in plans])
+assert all(p.cost.objective >= optimum.cost.objective - 1e-9 for ps in live.values() for p in ps)  # the optimum is a lower bound
 """),
-    new_markdown_cell("With the default heading-aware cost-to-go heuristic both colonies hold the lattice optimum from the "
-                      "first iterations. Paper A's own heuristic, eta = 1/d(j, goal) (`distance=\"euclidean\"`), is where "
-                      "the pheromone and the potential field do the work:"),
+    new_markdown_cell("### Convergence (Paper A Fig. 6 and Figs. 7-9): mean best-so-far cost over 30 seeds, interquartile band"),
     new_code_cell("""\
-paper_runs = {name: [skyroute.plan(scenario, name, problem=problem, seed=s, distance="euclidean") for s in seeds] for name in ("aco", "aca")}
-for name, plans in paper_runs.items():
-    c = np.array([p.cost.objective for p in plans])
-    print(f"{name} (eta = 1/d): mean {c.mean():.5f}  max {c.max():.5f}  best {c.min():.5f}  ratio to optimum {np.median(c) / optimum.cost.objective:.3f}  "
-          f"inflections {np.median([p.inflection_points for p in plans]):.0f}")
-runs = paper_runs  # the convergence figure below shows Paper A's setting
+fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+for ax, world in zip(axes, ("paper_2d", "paper_3d")):
+    for name, colour in (("aco", "tab:blue"), ("aca", "tab:red")):
+        c = RES["curves"].get(f"{world}/{name}")
+        if c is None:
+            continue
+        it = np.arange(1, len(c["mean"]) + 1)
+        ax.plot(it, c["mean"], color=colour, label=f"{name.upper()} mean")
+        ax.fill_between(it, c["q25"], c["q75"], color=colour, alpha=0.2, label=f"{name.upper()} 25-75%")
+    ax.axhline(1.0, color="k", ls=":", label="lattice optimum")
+    ax.set_yscale("log"); ax.set_xlabel("iteration"); ax.set_ylabel("best cost / lattice optimum (log)"); ax.set_title(world); ax.legend()
+fig.tight_layout(); fig.savefig(OUT / "paper_a_convergence.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_convergence.png")))
 """),
+    new_markdown_cell("### Paths (Paper A Figs. 4-5): the cheapest run of each colony, with its inflection count"),
     new_code_cell("""\
-fig, ax = plt.subplots(figsize=(6, 4))
-for name, plans in runs.items():
-    h = np.array([p.history_best for p in plans])
-    ax.plot(np.arange(1, h.shape[1] + 1), np.median(h, axis=0), label=f"{name} (median best of {len(plans)} runs)")
-ax.axhline(optimum.cost.objective, color="k", ls=":", label="lattice optimum")
-ax.set_yscale("log"); ax.set_xlabel("iteration"); ax.set_ylabel("objective"); ax.legend(); ax.set_title("Paper A Fig. 6 (2D)")
-fig.savefig(OUT / "paper_a_fig6.png", dpi=100); plt.close(fig)
-display(Image(filename=str(OUT / "paper_a_fig6.png")))
-"""),
-    new_markdown_cell("## Paper A, 3D, iteration cap 20 (Figs. 10-11)"),
-    new_code_cell("""\
+from skyroute.viz.world import draw_world
 s3 = skyroute.load_scenario(EX / "paper_3d.toml")
-p3 = skyroute.Problem.build(s3)
-cap = skyroute.Termination(max_iterations=20)
-runs3 = {name: [skyroute.plan(s3, name, problem=p3, seed=s, termination=cap) for s in range(2 if QUICK else 10)] for name in ("aco", "aca")}
-for name, plans in runs3.items():
-    c = np.array([p.cost.objective for p in plans])
-    print(f"{name}: mean {c.mean():.3f} max {c.max():.3f} best {c.min():.3f}; median iterations to converge "
-          f"{np.median([p.iterations_to_converge for p in plans]):.0f}; median time {np.median([p.wall_time_s for p in plans]):.2f} s")
+fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+for ax, world, scen in ((axes[0], "paper_2d", scenario), (axes[1], "paper_3d", s3)):
+    draw_world(ax, scen, labels=False)
+    for name, colour, ls in (("lattice", "k", ":"), ("aco", "tab:blue", "-"), ("aca", "tab:red", "-")):
+        p = RES["paths"].get(f"{world}/{name}")
+        if p is None:
+            continue
+        w = np.array(p["waypoints"])
+        ax.plot(w[:, 0], w[:, 1], ls=ls, color=colour, lw=1.6,
+                label=f"{name}: {p['inflections']} inflections, {p['ratio']:.2f} x optimum")
+    ax.legend(fontsize=7, loc="lower left"); ax.set_title(f"{world} (top view)")
+fig.tight_layout(); fig.savefig(OUT / "paper_a_paths.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_paths.png")))
+"""),
+    new_markdown_cell("### The 3D cone world: altitude along the cheapest ACA and ACO runs"),
+    new_code_cell("""\
+fig, ax = plt.subplots(figsize=(7, 3.5))
+for name, colour in (("lattice", "k"), ("aco", "tab:blue"), ("aca", "tab:red")):
+    p = RES["paths"].get(f"paper_3d/{name}")
+    if p is None:
+        continue
+    w = np.array(p["waypoints"])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w[:, :2], axis=0), axis=1))])
+    ax.plot(s / 1000, w[:, 2], color=colour, label=name)
+ax.set_xlabel("horizontal distance flown (km)"); ax.set_ylabel("altitude (m)"); ax.legend()
+fig.tight_layout(); fig.savefig(OUT / "paper_a_3d_profile.png", dpi=100); plt.close(fig)
+display(Image(filename=str(OUT / "paper_a_3d_profile.png")))
+"""),
+    new_markdown_cell("### Paper A's claims, our figures"),
+    new_code_cell("""\
+claims = RES["tables"]["Paper A claims, ACA against ACO"]
+print(f"{'world':9s} | {'claim':70s} | {'our figure':32s} | reproduced")
+for c in claims:
+    print(f"{c['world']:9s} | {c['claim'].split(': ', 1)[1]:70s} | {c['our figure']:32s} | {'yes' if c['reproduced'] else 'NO'}")
+"""),
+    new_markdown_cell(PAPER_A_DISCUSSION),
+    new_code_cell("""\
+for r in rows:
+    print(f"{r['world']:9s} {r['planner']}: log10 P(one first-iteration ant walks the lattice optimum) = "
+          f"{r['log10 P(an ant walks the optimum)']:.1f}")
+from skyroute.core.planners import make_planner
+default = make_planner("aca")
+P = problem.lattice.points
+opt_nodes = np.argmin(np.linalg.norm(P[:, None] - optimum.waypoints[None], axis=2), 0)
+print(f"default heuristic, paper_2d: {default.walk_log10_probability(problem, opt_nodes):.2f}")
 """),
     new_markdown_cell("## Paper B, the large wall (Table 4)"),
     new_code_cell("""\
@@ -192,7 +300,16 @@ from skyroute.viz.local import plot_paths
 plot_paths(wall, sims, OUT / "paper_b_wall.png")
 display(Image(filename=str(OUT / "paper_b_wall.png")))
 """),
-    new_markdown_cell("## Paper B, brief sensor failure (Table 5): fixed and moving target"),
+    new_markdown_cell("## Paper B, brief sensor failure (Table 5): fixed and moving target\n\n"
+                      "**What is set by the world and what is a result.** Paper B does not publish its geometry, so our "
+                      "worlds place the obstacles to match its set-up. The *without rule* minimum distances, 2.446 m "
+                      "(fixed target) and 2.325 m (moving target), are **built into the obstacle placement**: obstacle "
+                      "No. 2 is centred 3.446 m off the straight line (radius 1 m) and No. 3 of the moving scene where "
+                      "the blind UAV passes at 2.325 m. Reproducing those two numbers shows only that the UAV flies straight "
+                      "when its faulty sensor cannot see the obstacle. Also fixed by the set-up: the 4.5 m at which the "
+                      "fault starts, the 2 m faulty range, the 3 m influence radius and the 4 m expanded radius "
+                      "(Table 5). The *with rule* distances (Paper B 3.418 m and 3.563 m) are **results** of the "
+                      "dead-reckoned repulsion; the check is that they exceed the 3 m influence radius."),
     new_code_cell("""\
 from skyroute.viz.local import plot_repulsion_distance
 for world, body, paper in (("sensor_fault", 1, (2.446, 3.418)), ("sensor_fault_moving", 2, (2.325, 3.563))):
@@ -213,8 +330,11 @@ for world, body, paper in (("sensor_fault", 1, (2.446, 3.418)), ("sensor_fault_m
 """),
 ]
 
+import geo_cells  # noqa: E402
+
 NOTEBOOKS = {
     "plan_then_refine.ipynb": PLAN_THEN_REFINE,
+    "geodetic_mission.ipynb": geo_cells.cells(SETUP),
     "weight_sensitivity.ipynb": WEIGHT_SENSITIVITY,
     "paper_reproduction.ipynb": PAPER_REPRODUCTION,
 }

@@ -42,7 +42,9 @@ PositiveFloat = Annotated[float, Field(gt=0, le=COORD_MAX_M, allow_inf_nan=False
 NonNegFloat = Annotated[float, Field(ge=0, le=COORD_MAX_M, allow_inf_nan=False)]
 
 
-class _Model(BaseModel):
+class FrozenModel(BaseModel):
+    """Base of every file-format model: immutable, unknown keys rejected, compared by fields."""
+
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     def __eq__(self, other: object) -> bool:
@@ -52,6 +54,9 @@ class _Model(BaseModel):
         if type(self) is not type(other):
             return NotImplemented
         return all(getattr(self, k) == getattr(other, k) for k in type(self).model_fields)
+
+
+_Model = FrozenModel  # this module's short name for it
 
 
 # --------------------------------------------------------------------------------------------
@@ -489,7 +494,6 @@ class Mesh(Shape):
     scale: PositiveFloat = 1.0
     _vertices: np.ndarray = PrivateAttr()
     _triangles: np.ndarray = PrivateAttr()
-    _fcl: object = PrivateAttr(default=None)
     _tri_xyz: np.ndarray | None = PrivateAttr(default=None)
 
     @property
@@ -532,7 +536,7 @@ class Mesh(Shape):
         return winding_numbers(self._tri_xyz, _as_points(points, 3))
 
     def sdf(self, points):
-        from .collision import mesh_unsigned_distance
+        from .meshdist import mesh_unsigned_distance
 
         p = _as_points(points, 3)
         d = mesh_unsigned_distance(self, p)

@@ -8,6 +8,7 @@ YAML with the same fields, see ``skyroute.io``), so a field path in an error mes
 from __future__ import annotations
 
 import math
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -16,16 +17,28 @@ from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_
 
 from ..errors import ScenarioError
 from ..limits import LENGTH_MIN_M
-from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, _Model, union_sdf
+from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, union_sdf
+from .geometry import FrozenModel as _Model
 
 Vec = tuple[FiniteFloat, ...]
+# The local heightmap (x, y, z) that skyroute.geo sampled from a `terrain.dem` GeoTIFF while a scenario
+# is validated (a DEM is resampled about the scenario's origin and bounds, which the Terrain table
+# alone does not know). A context variable for the reason given at geometry.BASE_DIR.
+DEM_GRID: ContextVar[tuple | None] = ContextVar("skyroute_dem_grid", default=None)
 
 
 class Bounds(_Model):
-    """The flyable box (m); its number of coordinates (2 or 3) fixes the world's dimension."""
+    """The flyable box (m); its number of coordinates (2 or 3) fixes the world's dimension.
+
+    ``margin`` (m) is the influence distance of the boundary fence: the cost model charges the side walls
+    of the box (x and y; the floor and ceiling are left to the altitude band) the same clearance ramp as
+    an obstacle, 1 at the wall and 0 at ``margin`` inside. Default (None): the obstacle influence
+    distance of the cost model; 0 turns the fence off.
+    """
 
     min: Vec = Field(min_length=2, max_length=3)
     max: Vec = Field(min_length=2, max_length=3)
+    margin: NonNegFloat | None = None
 
     @model_validator(mode="after")
     def _check(self):
@@ -83,17 +96,45 @@ class AltitudeBand(_Model):
         return self
 
 
-class Vehicle(_Model):
-    """Vehicle: collision ``radius`` (m), ``speed`` (m/s), turn/climb/dive limits (deg), altitude band, range (m)."""
+GRAVITY = 9.80665
+"""Standard gravity (m/s^2), for the coordinated-turn radius ``v^2 / (g tan(bank))``."""
 
+
+class Vehicle(_Model):
+    """Vehicle: ``kind`` (fixed_wing | multirotor, for export), collision ``radius`` (m), ``speed`` (m/s),
+    turn/climb/dive limits (deg), altitude band, range (m).
+
+    ``max_bank_deg`` (optional, in (0, 90)) and ``max_climb_rate`` (optional, m/s) are the flight
+    envelope behind the geometric limits: a coordinated turn at ``speed`` and bank ``phi`` has radius
+    ``speed^2 / (g tan(phi))``, and climbing at ``speed`` along angle ``gamma`` rises ``speed sin(gamma)``
+    m/s. :attr:`turn_radius_limit` and :attr:`climb_limit_deg` combine them with the geometric ones.
+    """
+
+    kind: Literal["fixed_wing", "multirotor"] = "fixed_wing"
     radius: NonNegFloat = 0.0
     speed: PositiveFloat = 35.0
     max_turn_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 45.0
     min_turn_radius: NonNegFloat = 0.0
     max_climb_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
     max_dive_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
+    max_bank_deg: Annotated[float, Field(gt=0, lt=90, allow_inf_nan=False)] | None = None
+    max_climb_rate: PositiveFloat | None = None
     altitude: AltitudeBand | None = None
     max_range: PositiveFloat | None = None
+
+    @property
+    def turn_radius_limit(self) -> float:
+        """Smallest admissible turn radius (m): ``max(min_turn_radius, speed^2 / (g tan(max_bank_deg)))``."""
+        if self.max_bank_deg is None:
+            return self.min_turn_radius
+        return max(self.min_turn_radius, self.speed**2 / (GRAVITY * math.tan(math.radians(self.max_bank_deg))))
+
+    @property
+    def climb_limit_deg(self) -> float:
+        """Steepest admissible climb (deg): ``max_climb_deg``, and ``asin(max_climb_rate / speed)`` with a rate limit."""
+        if self.max_climb_rate is None or self.max_climb_rate >= self.speed:
+            return self.max_climb_deg
+        return min(self.max_climb_deg, math.degrees(math.asin(self.max_climb_rate / self.speed)))
 
 
 class Threat(_Model):
@@ -117,18 +158,55 @@ class Hill(_Model):
     sigma: PositiveFloat
 
 
+def _checked_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The heightmap with both axes ascending; a ScenarioError naming ``file`` when it is malformed."""
+    if x.ndim != 1 or y.ndim != 1 or len(x) < 2 or len(y) < 2:
+        raise ScenarioError("heightmap x and y must be 1-D arrays of at least 2 coordinates", field="file")
+    for name, axis in (("x", x), ("y", y)):
+        if not np.all(np.isfinite(axis)):
+            raise ScenarioError(f"heightmap {name} contains NaN or inf; give finite coordinates", field="file")
+        step = np.diff(axis)
+        if not (np.all(step > 0) or np.all(step < 0)):
+            raise ScenarioError(f"heightmap {name} is not strictly monotonic; sort it (and z with it)", field="file")
+    if z.shape != (len(y), len(x)):
+        raise ScenarioError(f"heightmap z has shape {z.shape}, expected (len(y), len(x)) = {(len(y), len(x))}", field="file")
+    if not np.all(np.isfinite(z)):
+        bad = np.argwhere(~np.isfinite(z))[0]
+        raise ScenarioError(f"heightmap z has NaN or inf (first at row {bad[0]}, column {bad[1]}); fill the gaps", field="file")
+    if x[1] < x[0]:
+        x, z = x[::-1], z[:, ::-1]
+    if y[1] < y[0]:
+        y, z = y[::-1], z[::-1, :]
+    return np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(z)
+
+
 class Terrain(_Model):
-    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]) or analytic ``hills``."""
+    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]), a GeoTIFF
+    ``dem`` (needs an [origin]; sampled every ``dem_spacing`` m, default its own pixel size) or ``hills``.
+
+    The heightmap is bilinear in each cell (and extended linearly beyond its edges), which is what every
+    consumer evaluates: :meth:`height`, the exact segment checks of :mod:`skyroute.core.ground`, and the
+    refinement NLP's interpolant. Strictly decreasing axes are flipped on load.
+    """
 
     file: str | None = None
+    dem: str | None = None
+    dem_spacing: PositiveFloat | None = None
     hills: tuple[Hill, ...] = ()
     base: FiniteFloat = 0.0
     _grid: tuple | None = PrivateAttr(default=None)  # (x, y, z) of the heightmap file
 
     @model_validator(mode="after")
     def _load(self, info: ValidationInfo):
-        if self.file is None and not self.hills:
-            raise ValueError("give either a heightmap `file` or a list of `hills`")
+        if self.file is None and self.dem is None and not self.hills:
+            raise ValueError("give either a heightmap `file`, a GeoTIFF `dem` or a list of `hills`")
+        if self.file is not None and self.dem is not None:
+            raise ValueError("give a heightmap `file` or a GeoTIFF `dem`, not both")
+        if self.dem is not None:
+            grid = DEM_GRID.get()
+            if grid is None:
+                raise ValueError("a `dem` is read by skyroute.load_scenario / scenario_from_dict, about an [origin]")
+            self._grid = _checked_grid(*(np.asarray(a, float) for a in grid))
         if self.file is not None:
             base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
             path = Path(self.file) if Path(self.file).is_absolute() else base / self.file
@@ -139,9 +217,7 @@ class Terrain(_Model):
                     x, y, z = (np.asarray(data[k], float) for k in ("x", "y", "z"))
                 except KeyError:
                     raise ValueError("heightmap .npz needs arrays 'x', 'y' and 'z'") from None
-            if z.shape != (len(y), len(x)) or not np.all(np.isfinite(z)):
-                raise ValueError(f"heightmap z must be finite with shape (len(y), len(x)) = {(len(y), len(x))}")
-            self._grid = (x, y, z)
+            self._grid = _checked_grid(x, y, z)
         return self
 
     @property
@@ -176,7 +252,7 @@ class Terrain(_Model):
 
 
 class Origin(_Model):
-    """Geodetic origin of the local ENU frame, for export: degrees and metres above mean sea level."""
+    """Geodetic origin of the local ENU frame (export, ``geodetic`` positions, DEM): degrees, metres AMSL."""
 
     lat: Annotated[float, Field(ge=-90, le=90, allow_inf_nan=False)]
     lon: Annotated[float, Field(ge=-180, le=180, allow_inf_nan=False)]
@@ -302,6 +378,13 @@ class Scenario(_Model):
                 raise ScenarioError("an altitude band only applies to 3D worlds; remove it or give 3D bounds", field="vehicle.altitude")
             if self.terrain is not None:
                 raise ScenarioError("terrain only applies to 3D worlds; remove it or give 3D bounds", field="terrain")
+        if self.terrain is not None and self.terrain.grid is not None:
+            x, y, _ = self.terrain.grid
+            if x[0] > lo[0] or x[-1] < hi[0] or y[0] > lo[1] or y[-1] < hi[1]:
+                raise ScenarioError(
+                    f"the heightmap covers x {x[0]:g}..{x[-1]:g}, y {y[0]:g}..{y[-1]:g} but the bounds reach "
+                    f"x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g}; extend the heightmap or shrink the bounds",
+                    field="terrain.file")
         self._check_free()
         self._check_reachable()
         return self
@@ -390,6 +473,16 @@ class Scenario(_Model):
     def clearance(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
         """Distance (m) from the vehicle's surface to anything it must not touch (obstacles and no-fly zones)."""
         return np.minimum(self.obstacle_sdf(points, cap), self.no_fly_sdf(points, cap)) - self.vehicle.radius
+
+    def boundary_distance(self, points: np.ndarray) -> np.ndarray:
+        """Horizontal distance (m) from each point (n, dim) to the nearest side wall of the bounds, (n,).
+
+        Positive inside, negative outside (the distance to the x-y rectangle's edges, not to the floor or
+        ceiling: those belong to the altitude band).
+        """
+        p = np.asarray(points, float).reshape(-1, self.dim)[:, :2]
+        lo, hi = self.bounds.lo[:2], self.bounds.hi[:2]
+        return np.minimum(p - lo, hi - p).min(axis=1)
 
     def altitude_agl(self, points: np.ndarray) -> np.ndarray:
         """Altitude (m) above ground (terrain) or above z = 0, for 3D points."""

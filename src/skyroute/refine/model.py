@@ -18,18 +18,30 @@ Objective (CostModel's weighted terms, smooth where it is not)::
 
 ``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
 ``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
-the clearance to its piece, so the ramp is never under-charged). The spacing regulariser picks one of
+the clearance to its piece, so the ramp is never under-charged). ``f_obs`` also holds the boundary fence:
+``softplus(1 - c_w / boundary_margin)`` for the nearer wall in x and the nearer in y (``c_w`` the clearance
+to the wall beyond the vehicle radius; one ramp per axis, not four, keeps the objective's evaluation cheap). Like
+CostModel, which takes the larger of the obstacle ramp and the nearest wall's, the walls and the obstacle
+ramp are combined by a smooth max, ``smax(a, b) = a + b - ab / (a + b + 1 / beta)``: exact where either is
+0 (so the fence costs nothing away from the walls, and the ramp is unchanged away from them), never below
+``max(a, b)``, and at most ``min(a, b) / 2`` above it. A plain sum would make every point of a gap between a
+wall and an obstacle cost the same (the two linear ramps add up to a constant), so nothing would keep the
+path in the middle of the gap. The spacing regulariser picks one of
 the equal-cost placements of waypoints along straight runs.
 
 Constraints, each in the units a verifier reads:
 
 * turn: ``-tau_i <= theta_i <= tau_i`` with ``0 <= tau_i <= max_turn`` (a variable bound, in radians);
 * segment length: ``|h_i| >= l_min`` (keeps headings defined and, with ``l_min >= 2 R sin(max_turn / 2)``,
-  the turn radius above ``min_turn_radius``), ``|u_i| <= l_max``;
+  the turn radius above the vehicle's ``turn_radius_limit``), ``|u_i| <= l_max``;
 * start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:
   ``e_a . h / |h| >= cos(tol)`` (or the equality form for a tolerance below 0.2 deg);
 * climb and dive: ``-dive <= atan2(dz_i, |h_i|) <= climb`` (radians, 3D);
-* altitude band and terrain clearance at waypoints and samples (3D);
+* altitude band and terrain clearance at waypoints and samples (3D); with terrain also per segment
+  ``floor_i <= z <= ceiling_i`` at both ends (affine), where the corridor loop sets ``floor_i`` to the
+  highest ground over a box the segment cannot leave in this round plus the clearance, and
+  ``ceiling_i`` to the lowest ground plus ``altitude.max``: the whole segment then clears the floor
+  between the samples too, however narrow a peak (see :meth:`~.loop.Setup.set_ground`);
 * collision: per segment and slot, both endpoints beyond the slot's plane ``n . P >= beta`` (affine): the
   whole swept segment is then clear of the convex piece behind it (see :mod:`.corridor`).
 """
@@ -195,9 +207,12 @@ class RefineNLP:
         planes = p("planes", m * K * (dim + 1))
         ramp_w = p("ramp_weights", m * K * 2)
         margin, influence = p("margin", 1), p("influence", 1)
+        fence = p("fence", 6)  # centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
         threats = p("threats", key.threats * (dim + 2))
         cruise, base = p("cruise", 1), p("terrain_base", 1)
         hills = p("hills", key.hills * 4)
+        if terrain:
+            floor, ceiling = p("ground_floor", m), p("ground_ceiling", m)
         self.parameters = par
 
         seg_fn = _segment_function(ca, key)
@@ -211,7 +226,7 @@ class RefineNLP:
         h2 = Hx**2 + Hy**2
         hn = ca.sqrt(h2 + _EPS)
         l_seg = S * ca.sqrt(ca.sum1(U**2) + _EPS)  # metres
-        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills)
+        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills, fence)
         seg = seg_fn.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(planes, K * (dim + 1), m),
                                       ca.reshape(ramp_w, 2 * K, m), common)
         cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
@@ -245,6 +260,9 @@ class RefineNLP:
         if terrain:  # without terrain the altitude band is a bound on z
             ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
             add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg[3]).T))
+            # Both ends above the segment's floor, below its ceiling: the straight segment between them is too.
+            add("ground_floor", ca.horzcat(W[2, :-1] - floor.T, W[2, 1:] - floor.T) / S)
+            add("ground_ceiling", ca.horzcat(ceiling.T - W[2, :-1], ceiling.T - W[2, 1:]) / S)
         add("planes_start", seg[1])  # segment-major: row i * K + k
         add("planes_end", seg[2])
         self.rows = rows
@@ -305,17 +323,19 @@ def _terrain_function(ca, key: ModelKey):
 def _segment_function(ca, key: ModelKey):
     """One segment a-b (m): its cost integral, plane rows (start, end) and altitude rows at the samples.
 
-    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills]``.
+    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills, fence]``.
     """
     dim, K, ns = key.dim, key.slots, key.samples
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
-    common = ca.SX.sym("common", 9 + key.threats * (dim + 2) + 4 * key.hills)
+    n_thr = key.threats * (dim + 2)
+    common = ca.SX.sym("common", 9 + n_thr + 4 * key.hills + 6)
     S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(8))
     threats = common[9 : 9 + key.threats * (dim + 2)]
     terrain = _terrain_function(ca, key)
-    tprm = ca.vertcat(common[8], common[9 + key.threats * (dim + 2) :])
+    tprm = ca.vertcat(common[8], common[9 + n_thr : 9 + n_thr + 4 * key.hills])
+    fence = common[9 + n_thr + 4 * key.hills :]
     u = b - a
     length = ca.sqrt(ca.sumsqr(u) + _EPS * S**2)
     ts = [k / (ns + 1) for k in range(ns + 2)]
@@ -324,11 +344,12 @@ def _segment_function(ca, key: ModelKey):
     alt_rows = []
     for t, wt in zip(ts, wts, strict=True):
         q = a + t * u
-        f = 0
+        ramp_o = ramp_n = 0
         for k in range(min(K, RAMP_SLOTS)):
             nrm, beta = pl[k * (dim + 1) : k * (dim + 1) + dim], pl[k * (dim + 1) + dim]
             r = _softplus(ca, 1.0 - (ca.dot(nrm, q) - beta + margin) / influence)
-            f = f + c_obs * rw[2 * k] * r + c_nf * rw[2 * k + 1] * r
+            ramp_o, ramp_n = ramp_o + rw[2 * k] * r, ramp_n + rw[2 * k + 1] * r
+        f = c_obs * _smax(ramp_o, _fence(ca, q, fence)) + c_nf * ramp_n
         for k in range(key.threats):
             c = threats[k * (dim + 2) : k * (dim + 2) + dim]
             R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
@@ -347,6 +368,21 @@ def _segment_function(ca, key: ModelKey):
     if alt_rows:
         outs.append(ca.vertcat(*alt_rows))
     return ca.Function("segment", [a, b, pl, rw, common], outs)
+
+
+def _smax(a, b):
+    """Smooth max of two ramps (>= 0): exact where either is 0, between max(a, b) and max + min / 2."""
+    return a + b - a * b / (a + b + 1.0 / _BETA)
+
+
+def _fence(ca, q, fence):
+    """The boundary fence at ``q`` (m): the smooth max of the ramps of the nearer x wall and the nearer y
+    wall (clearance ``half-width - |q - centre|``, the absolute value smoothed); 0 when off."""
+    ramps = []
+    for j in range(2):
+        c = fence[2 + j] - ca.sqrt((q[j] - fence[j]) ** 2 + (1e-6 * fence[2 + j]) ** 2)
+        ramps.append(_softplus(ca, 1.0 - c / fence[4]))
+    return fence[5] * _smax(ramps[0], ramps[1])
 
 
 def is_cached(key: ModelKey) -> bool:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core import ground
 from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
-from .world import draw_world, new_figure, save
+from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend_below
+from .world import draw_route, draw_world, new_figure, save, spread_labels
 
 
 def plot_trajectory(trajectory, plan=None, path=None):
@@ -21,25 +23,27 @@ def plot_trajectory(trajectory, plan=None, path=None):
     three_d = scenario.dim == 3
     fig, axes = new_figure(3 if three_d else 2, width=5.2, height=4.6)
     ax = axes[0][0]
-    draw_world(ax, scenario)
+    texts = draw_world(ax, scenario)
     if plan is not None and len(plan.waypoints):
-        w = plan.waypoints
-        ax.plot(w[:, 0], w[:, 1], "--", color="0.45", lw=1.2, label=f"{plan.planner} plan ({plan.length:.1f} m)")
+        draw_route(ax, plan.waypoints, PLAN, f"{plan.planner} plan ({plan.length:.1f} m)")
     w = trajectory.waypoints
-    ax.plot(w[:, 0], w[:, 1], "-", color="tab:blue", lw=2, label=f"refined ({trajectory.length:.1f} m)")
-    ax.plot(w[:, 0], w[:, 1], ".", color="tab:blue", ms=3)
-    ax.set_title(f"{scenario.name}: {trajectory.status.value}")
-    ax.legend(loc="best", fontsize=7)
+    texts += draw_route(ax, w, TRAJECTORY, f"refined ({trajectory.length:.1f} m)", markers=True,
+                        altitude_tags=5 if three_d else 0)
+    ax.set_title(f"{scenario.name}: {trajectory.status.value}", fontsize=FONT_TITLE)
+    legend_below(ax)
+    spread_labels(ax, texts)
 
     veh = scenario.vehicle
     ax = axes[0][1]
     turns = turn_angles_deg(w)
-    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color="tab:blue", label="heading change")
-    ax.axhline(veh.max_turn_deg, color="tab:red", ls="--", label=f"max_turn_deg {veh.max_turn_deg:g}")
+    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color=TRAJECTORY["color"], label="heading change")
+    ax.axhline(veh.max_turn_deg, label=f"max_turn_deg {veh.max_turn_deg:g}", **LIMIT)
     if three_d:
         climb = climb_angles_deg(w)
         ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")
-        ax.axhline(veh.max_climb_deg, color="tab:green", ls=":", label=f"max_climb_deg {veh.max_climb_deg:g}")
+        climb_label = (f"max_climb_deg {veh.max_climb_deg:g}" if veh.climb_limit_deg == veh.max_climb_deg
+                       else f"climb-rate limit {veh.climb_limit_deg:.1f}")
+        ax.axhline(veh.climb_limit_deg, color="tab:green", ls=":", label=climb_label)
         ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
     ax.set_xlabel("waypoint")
     ax.set_ylabel("angle (deg)")
@@ -48,18 +52,22 @@ def plot_trajectory(trajectory, plan=None, path=None):
 
     if three_d:
         ax = axes[0][2]
-        s_along = arc_length(w)
-        ax.plot(s_along, scenario.altitude_agl(w), "-", color="tab:blue", label="refined (AGL)")
+        terrain = scenario.terrain
+        if terrain is not None:  # the ground at its own cells, not just under the waypoints
+            s_along, points, ground_h = ground.profile(terrain, w)
+        else:
+            s_along, points = arc_length(w), w
+        ax.plot(s_along, scenario.altitude_agl(points), "-", color="tab:blue", label="refined (AGL)")
         if plan is not None and len(plan.waypoints):
             pw = plan.waypoints
-            ps = arc_length(pw)
-            ax.plot(ps, scenario.altitude_agl(pw), "--", color="0.45", label="plan (AGL)")
+            ps, pp = ground.profile(terrain, pw)[:2] if terrain is not None else (arc_length(pw), pw)
+            ax.plot(ps, scenario.altitude_agl(pp), "--", color="0.45", label="plan (AGL)")
         band = veh.altitude
         if band is not None:
             ax.axhspan(band.min, band.max, color="tab:green", alpha=0.08, label="altitude band")
             ax.axhline(band.cruise, color="tab:green", ls=":", label=f"cruise {band.cruise:g} m")
-        if scenario.terrain is not None:
-            ax.plot(s_along, scenario.terrain.height(w), color="tab:brown", label="terrain height")
+        if terrain is not None:
+            ax.plot(s_along, ground_h, color="tab:brown", label="terrain height under the path")
         ax.set_xlabel("distance along path (m)")
         ax.set_ylabel("altitude (m)")
         ax.set_title("altitude profile")
