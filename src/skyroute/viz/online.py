@@ -11,7 +11,7 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from ..core.geometry import outline_xy
-from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, TRACK, legend, series
+from .style import FLOWN, FONT_TITLE, GLOBAL, TRACK, legend, legend_below, series
 from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save, spread_labels
 
 _PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))
@@ -139,10 +139,7 @@ def plot_flight(flight, path) -> None:
     ax.set_title(f"{flight.scenario_name}: {flight.strategy} — {flight.status.value}, flown {flight.length:.1f} m, "
                  f"min clearance {flight.min_clearance:.2f} m", fontsize=FONT_TITLE)
     # The world is often wide and low: the legend goes below it instead of over the route.
-    handles, labels = ax.get_legend_handles_labels()
-    if handles:
-        ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncols=3,
-                  framealpha=0.9)
+    legend_below(ax)
     spread_labels(ax, texts)
     save(fig, path)
 

@@ -107,5 +107,9 @@ def legend_below(ax, ncols: int = 3):
     handles, labels = ax.get_legend_handles_labels()
     if not handles:
         return None
-    return ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, -0.13),
-                     ncols=min(ncols, len(handles)), framealpha=0.9)
+    from matplotlib.transforms import offset_copy
+
+    # A fixed distance in points under the axes: clear of the tick labels and the x label at any panel size.
+    below = offset_copy(ax.transAxes, fig=ax.figure, y=-34, units="points")
+    return ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                     bbox_transform=below, ncols=min(ncols, len(handles)), framealpha=0.9)
