@@ -164,6 +164,7 @@ def plot_repulsion_distance(sim, path, *, body: int | None = None, rho: float | 
     fig, axes = new_figure(1, width=6.4, height=2.8, nrows=2)
     ax_rep, ax_dist = axes[0][0], axes[1][0]
     ax_rep.sharex(ax_dist)
+    ax_rep.tick_params(labelbottom=False)  # one time axis, under the lower panel
     draw_repulsion_distance((ax_rep, ax_dist), sim, body=body, rho=rho, rho_b=rho_b, label=label or run_label(sim))
     for name, other in (others or {}).items():
         draw_repulsion_distance((ax_rep, ax_dist), other, body=body, label=name)
