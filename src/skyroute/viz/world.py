@@ -119,8 +119,8 @@ def draw_world(ax, scenario, *, labels: bool = True) -> list:
             texts.append(tag(ax, th.position[0], th.position[1] - 0.06 * th.radius, th.name or th.kind,
                              composite(THREAT, 0.22), va="top"))
     s, g = scenario.start_point, scenario.goal_point
-    ax.plot(*s[:2], label="start", zorder=8, **START)
-    ax.plot(*g[:2], label="goal", zorder=8, **GOAL)
+    ax.plot(*s[:2], label="start", zorder=8, clip_on=False, **START)  # a start on the edge is drawn whole
+    ax.plot(*g[:2], label="goal", zorder=8, clip_on=False, **GOAL)
     if scenario.goal.attack_course_deg is not None:
         c = np.radians(scenario.goal.attack_course_deg)
         L = 0.08 * float(np.min(hi[:2] - lo[:2]))
