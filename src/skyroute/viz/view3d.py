@@ -125,7 +125,7 @@ def figure_3d(scenario, *, plan=None, trajectory=None, flown=None, tracks_until:
     g = ground_grid(scenario, max_cells=120)
     if g is not None:
         x, y, z = g
-        traces.append(go.Surface(x=x, y=y, z=z, colorscale="Earth", opacity=0.9, showscale=False, name="terrain",
+        traces.append(go.Surface(x=x, y=y, z=z, colorscale=[[0.0, "#f4f1ea"], [0.5, "#e3d6bd"], [1.0, "#c9ab7e"]], opacity=0.9, showscale=False, name="terrain",
                                  showlegend=True, hoverinfo="skip", contours={"z": {"show": True, "width": 1, "color": "#6b5434"}}))
     for group, colour, opacity in (("obstacles", OBSTACLE, 0.85), ("no_fly", NO_FLY, 0.30)):
         for i, shape in enumerate(getattr(scenario, group)):
