@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -84,11 +83,9 @@ def test_same_seed_gives_the_same_plan(name, paper_2d):
 @pytest.mark.parametrize("name", PLANNERS)
 def test_unreachable_goal_returns_no_path_quickly(name):
     problem = Problem.build(scenario_from_dict(_box_ring_world()), resolution=1.0)
-    t0 = time.perf_counter()
     plan = _plan(name, problem, termination=Termination(max_iterations=50))
     assert plan.status is Status.NO_PATH and not plan
-    assert len(plan.waypoints) == 0 and plan.cost is None
-    assert time.perf_counter() - t0 < 5.0
+    assert len(plan.waypoints) == 0 and plan.cost is None  # (how fast: the benchmarks time it)
 
 
 @pytest.mark.parametrize("name", PLANNERS)

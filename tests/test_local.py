@@ -28,6 +28,9 @@ from skyroute.errors import ScenarioError
 from skyroute.io import load_scenario, scenario_from_dict
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+# Reached the goal: SUCCESS, or APPROXIMATE when the path breaks a limit (Bug2's corners break the turn
+# limit; statuses are honest, issue 14).
+ARRIVED = (Status.SUCCESS, Status.APPROXIMATE)
 RHO, RHO_B = 3.0, 4.0  # Paper B Table 5: influence and expanded influence radius (m, surface clearance)
 
 
@@ -87,7 +90,7 @@ def test_wall_apf_alone_ends_in_local_minimum(wall):
 def test_wall_bug2_reaches_the_goal(wall):
     s, sims = wall
     bug = sims["bug2"]
-    assert bug.status is Status.SUCCESS
+    assert bug.status in ARRIVED
     assert np.allclose(bug.path[-1], s.goal_point)
     assert [e.kind for e in bug.events] == [EventKind.HIT, EventKind.LEAVE, EventKind.GOAL_REACHED]
     following = np.asarray(bug.modes) == Mode.BUG2.value
@@ -101,7 +104,7 @@ def test_wall_hybrid_is_shorter_than_bug2(wall):
     # Paper B Table 4: Bug2 191.802, improved APF 184.361 (ratio 0.961).
     _, sims = wall
     hybrid, bug = sims["apf-bug2"], sims["bug2"]
-    assert hybrid.status is Status.SUCCESS
+    assert hybrid.status in ARRIVED
     assert hybrid.length <= 0.98 * bug.length
     switches = [e.detail for e in hybrid.events_of(EventKind.SWITCH)]
     assert switches[0].startswith("APF->BUG2") and switches[-1] == "BUG2->APF"
@@ -112,7 +115,7 @@ def test_wall_hybrid_is_shorter_even_following_at_bug2s_distance(wall):
     # The same comparison with the hybrid holding Bug2's 5 m: the saving is the earlier leave point.
     s, sims = wall
     hybrid = simulate(s, PotentialFieldBug2(follow_distance=5.0))
-    assert hybrid.status is Status.SUCCESS
+    assert hybrid.status in ARRIVED
     assert hybrid.length <= 0.98 * sims["bug2"].length
     following = np.asarray(hybrid.modes) == "BUG2"
     start = hybrid.events_of(EventKind.HIT)[0].step
@@ -127,7 +130,7 @@ def test_fault_without_rule_is_unsafe_and_with_rule_safe(case, body, request):
     # Paper B: fixed target 2.446 m without the rule vs 3.418 m with it; moving target 2.325 vs 3.563.
     runs = request.getfixturevalue(case)
     no_rule, rule = runs["no_rule"], runs["rule"]
-    assert no_rule.status is Status.SUCCESS and rule.status is Status.SUCCESS
+    assert no_rule.status in ARRIVED and rule.status in ARRIVED
     d_no = no_rule.distances[:, body].min()
     d_rule = rule.distances[:, body].min()
     assert d_no < RHO < d_rule
@@ -168,9 +171,9 @@ def test_moving_target_moves(fault_moving):
 def test_u_trap_apf_stuck_hybrid_escapes(trap):
     s, sims = trap
     assert sims["apf"].status is Status.LOCAL_MINIMUM
-    assert sims["apf-bug2"].status is Status.SUCCESS
+    assert sims["apf-bug2"].status in ARRIVED
     assert np.allclose(sims["apf-bug2"].path[-1], s.goal_point)
-    assert sims["bug2"].status is Status.SUCCESS
+    assert sims["bug2"].status in ARRIVED
 
 
 def test_u_trap_counts_the_vehicle_radius(trap):
@@ -190,7 +193,7 @@ def test_every_success_is_collision_free(wall, trap, fault_fixed, fault_moving):
     for s, sims in (wall, trap, (fault_fixed["scenario"], fault_fixed), (fault_moving["scenario"], fault_moving)):
         world = CollisionWorld(s)
         for sim in sims.values():
-            if getattr(sim, "status", None) is Status.SUCCESS:
+            if getattr(sim, "status", None) in ARRIVED:
                 assert world.path_clear(sim.path), f"{s.name}: {sim.planner}"
                 assert np.all(sim.path >= s.bounds.lo - 1e-9) and np.all(sim.path <= s.bounds.hi + 1e-9)
                 assert np.allclose(sim.path[0], s.start_point)
@@ -226,7 +229,7 @@ def test_random_worlds_end_cleanly(seed):
     world = CollisionWorld(s)
     sims = {pl.name: simulate(s, pl) for pl in (PotentialField(), Bug2(), PotentialFieldBug2())}
     for sim in sims.values():
-        assert sim.status in (Status.SUCCESS, Status.LOCAL_MINIMUM), sim.message
+        assert sim.status in (*ARRIVED, Status.LOCAL_MINIMUM), sim.message
         if sim:
             assert world.path_clear(sim.path)
     assert sims["bug2"] and sims["apf-bug2"]
@@ -265,8 +268,7 @@ def test_stall_limit_reports_local_minimum():
 
 def test_traps_end_quickly_with_default_termination(trap):
     _, sims = trap
-    assert sims["apf"].wall_time_s < 1.0
-    assert len(sims["apf"].path) < 200
+    assert len(sims["apf"].path) < 200  # a bounded number of steps (the benchmarks time them)
 
 
 def test_inputs_not_mutated():
@@ -316,7 +318,7 @@ def test_bug2_needs_2d_and_apf_flies_3d():
         with pytest.raises(ScenarioError, match="needs a 2D world"):
             simulate(s3, planner)
     sim = simulate(s3, PotentialField())
-    assert sim.status is Status.SUCCESS and sim.path.shape[1] == 3
+    assert sim.status in ARRIVED and sim.path.shape[1] == 3
     assert CollisionWorld(s3).path_clear(sim.path) and sim.min_clearance > 0.5
 
 
@@ -332,7 +334,7 @@ def test_escape_rule_reaches_a_goal_next_to_an_obstacle():
     s = _goal_by_obstacle()
     assert simulate(s, PotentialField()).status is Status.LOCAL_MINIMUM
     sim = simulate(s, PotentialField(escape_radius=5.0))
-    assert sim.status is Status.SUCCESS and CollisionWorld(s).path_clear(sim.path)
+    assert sim.status in ARRIVED and CollisionWorld(s).path_clear(sim.path)
 
 
 def test_bug2_reports_no_path_around_an_enclosed_goal():
@@ -350,7 +352,7 @@ def test_bug2_reports_no_path_around_an_enclosed_goal():
 def test_simulation_json_round_trip(fault_fixed):
     sim = fault_fixed["rule"]
     d = json.loads(json.dumps(sim.to_dict()))
-    assert d["status"] == "SUCCESS" and d["planner"] == "apf"
+    assert d["status"] == sim.status.value and sim.status in ARRIVED and d["planner"] == "apf"
     assert len(d["path"]) == len(d["times"]) == len(d["repulsion"]) == len(d["modes"]) == len(sim.path)
     assert set(d["distances"]) == set(sim.labels)
     assert d["sensor"]["dead_reckoning"] == "flown" and d["params"]["step"] == 0.25

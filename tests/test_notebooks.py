@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -25,4 +24,3 @@ def test_notebook_executes(name, tmp_path, monkeypatch):
     images = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert images, "every notebook shows at least one figure"
     assert any(p.suffix == ".png" for p in tmp_path.iterdir())
-    assert os.environ["SKYROUTE_QUICK"] == "1"

@@ -24,8 +24,11 @@ from .errors import (
 )
 
 __version__ = "0.1.0"
+from .api import fly as fly
 from .api import plan as plan
 from .api import planners as planners
+from .api import run_study as run_study
+from .api import simulate as simulate
 from .core.cost import CostBreakdown as CostBreakdown
 from .core.cost import CostModel as CostModel
 from .core.cost import Normalizer as Normalizer
@@ -36,4 +39,7 @@ from .core.problem import Problem as Problem
 from .core.scenario import Scenario as Scenario
 from .io import load_scenario as load_scenario
 from .io import save_scenario as save_scenario
-from .refine import refine as refine  # the function; the subpackage stays importable as skyroute.refine.*
+
+# Binds the function over the subpackage's name. The subpackage is imported here, eagerly, so that no
+# later first import of it can rebind ``skyroute.refine`` to the module.
+from .refine import refine as refine

@@ -138,6 +138,10 @@ def _print_plan(result, path: Path) -> None:
         for t in result.cost.raw:
             table.add_row(t, f"{result.cost.raw[t]:.4g}", f"{result.cost.normalized[t]:.4f}", f"{result.cost.weighted[t]:.4f}")
         table.add_row("total", "", "", f"{result.cost.total:.4f}")
+        # Hard limits are not weighed terms: each violation (rad, or a fraction) and the penalty K * sum.
+        for name, v in result.cost.violations.items():
+            table.add_row(f"violation: {name}", f"{v:.4g}", "", "[red]broken[/red]" if v > 1e-9 else "ok")
+        table.add_row("penalty", "", "", f"{result.cost.penalty:.4g}")
     out_console.print(table)
     extra = f", {result.iterations} iterations (converged at {result.iterations_to_converge})" if result.iterations else ""
     out_console.print(f"length {result.length:.3f} m, {len(result.waypoints)} waypoints, {result.inflection_points} inflections{extra}, "

@@ -296,15 +296,18 @@ class CostModel:
 
     # ---- combination ------------------------------------------------------------------------
 
-    def combine(self, raw: np.ndarray, attack_norm: np.ndarray, viol: np.ndarray):
+    def combine(self, raw: np.ndarray, attack_norm: np.ndarray, viol: np.ndarray, *, clip: bool = True):
         """Vectorised normalisation and weighting: raw (B, 7), attack_norm (B,), viol (B, 6).
 
-        Returns ``(normalized (B, 7), weighted (B, 7), total (B,), penalty (B,))``.
+        Returns ``(normalized (B, 7), weighted (B, 7), total (B,), penalty (B,))``. ``clip=False`` leaves
+        saturated terms above 1 (the lattice search's exactly additive sum).
         """
         nz = self.normalizer
         shifted = raw.copy()
         shifted[:, 0] = raw[:, 0] - nz.d_sg
-        norm = np.clip(shifted / nz.scales(), 0.0, 1.0)
+        norm = shifted / nz.scales()
+        if clip:
+            norm = np.clip(norm, 0.0, 1.0)
         norm[:, 6] = attack_norm
         weighted = norm * self.weights.as_array()
         return norm, weighted, weighted.sum(axis=1), self.penalty_weight * viol.sum(axis=1)
@@ -334,6 +337,16 @@ class CostModel:
                 saturated=tuple(t for t, f in zip(TERMS, sat[i], strict=True) if f),
             ))
         return out
+
+    def objective(self, path: np.ndarray, *, clip: bool = True) -> float:
+        """What the discrete planners minimise for one path (n, dim) in m: ``total + penalty``.
+
+        The one way to get it. ``clip=True`` is ``evaluate(path).objective`` (each normalised term capped
+        at 1); ``clip=False`` is the uncapped sum that the lattice search adds up edge by edge.
+        """
+        raw, att, viol = self.raw_batch([np.asarray(path, float)])
+        _, _, total, penalty = self.combine(raw, att, viol, clip=clip)
+        return float(total[0] + penalty[0])
 
     def objective_batch(self, paths) -> np.ndarray:
         """``total + penalty`` for each path, without building breakdowns (the colonies' hot path)."""

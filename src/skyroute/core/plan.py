@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import enum
 import math
 import time
 from dataclasses import dataclass, field
@@ -13,13 +12,17 @@ import numpy as np
 from ..encoding import to_jsonable
 from ..errors import SkyrouteError
 from .geometry import path_length
+from .status import ResultStatus, SolverStats, honest
 
 if TYPE_CHECKING:
     from .cost import CostBreakdown
 
 
-class Status(enum.StrEnum):
-    """Outcome of a planner. Only SUCCESS and APPROXIMATE carry a usable path (``bool(status)``)."""
+class Status(ResultStatus):
+    """Outcome of a planner or a simulation. Only SUCCESS and APPROXIMATE carry a usable path (``bool(status)``).
+
+    APPROXIMATE: a path that breaks a hard limit (named in the message; see ``core.status.honest``).
+    """
 
     SUCCESS = "SUCCESS"
     APPROXIMATE = "APPROXIMATE"
@@ -28,9 +31,6 @@ class Status(enum.StrEnum):
     LOCAL_MINIMUM = "LOCAL_MINIMUM"
     INFEASIBLE = "INFEASIBLE"
     COLLISION = "COLLISION"
-
-    def __bool__(self) -> bool:
-        return self in (Status.SUCCESS, Status.APPROXIMATE)
 
 
 class PlanningFailed(SkyrouteError):
@@ -109,8 +109,20 @@ class Plan:
     extra: dict[str, Any] = field(default_factory=dict)
     problem: Any = field(default=None, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        # Honest statuses in one place for every planner: a path that breaks a limit is APPROXIMATE.
+        if self.cost is not None:
+            status, message = honest(self.status, self.cost.violations, self.message)
+            object.__setattr__(self, "status", status)
+            object.__setattr__(self, "message", message)
+
     def __bool__(self) -> bool:
         return bool(self.status) and len(self.waypoints) > 1
+
+    @property
+    def stats(self) -> SolverStats:
+        """Planner, search time (s; the lattice build is not in it), iterations and ``extra``."""
+        return SolverStats(self.planner, 0.0, float(self.wall_time_s), int(self.iterations), self.extra)
 
     @property
     def length(self) -> float:

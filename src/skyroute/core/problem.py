@@ -17,6 +17,13 @@ from .terms import Weights
 LATTICE_HEADING_STEP_DEG = 45.0  # smallest non-zero heading change between lattice edges (8/26-connected)
 
 
+def judging_cost(scenario: Scenario, weights: Weights | None = None) -> CostModel:
+    """The cost model whose violations judge a path's status: the vehicle's limits, turns counted from
+    the lattice allowance (the larger of ``max_turn_deg`` and the 45 deg lattice heading step)."""
+    return CostModel(scenario, weights=weights,
+                     turn_limit_deg=max(scenario.vehicle.max_turn_deg, LATTICE_HEADING_STEP_DEG))
+
+
 @dataclass(eq=False)
 class Problem:
     """What every discrete planner needs; expensive parts are built once and cached.
@@ -45,7 +52,7 @@ class Problem:
         world = world or CollisionWorld(scenario)
         lattice = Lattice.build(scenario, resolution, world=world)
         if cost is None:
-            cost = CostModel(scenario, weights=weights, turn_limit_deg=max(scenario.vehicle.max_turn_deg, LATTICE_HEADING_STEP_DEG))
+            cost = judging_cost(scenario, weights)
         return cls(scenario, lattice, world, cost)
 
     def with_weights(self, weights: Weights) -> Problem:

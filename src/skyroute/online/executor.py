@@ -28,7 +28,9 @@ import numpy as np
 from ..core.geometry import arc_length
 from ..core.local import PotentialFieldBug2, Sensor, jsonable_params
 from ..core.plan import Termination
+from ..core.problem import judging_cost
 from ..core.scenario import Scenario
+from ..core.status import honest
 from ..core.terms import Weights
 from ..errors import ScenarioError
 from .flight import Flight, FlightEvent, FlightEventKind, FlightStatus, Replan
@@ -209,7 +211,7 @@ def fly(
     ValueError
         Also: a ``trajectory`` that is not verified or does not run from this scenario's start to its goal.
     """
-    from ..api import plan as global_plan
+    from ..core.solve import plan_scenario as global_plan
     from ..refine import refine
 
     _check(strategy, sensor, step_m, margin_m, replan_threshold, termination, weights, local_planner, scenario)
@@ -275,7 +277,7 @@ def _min_spacing(scenario: Scenario) -> float:
 
 def _no_plan(common: dict, gplan, traj, message: str, t_wall: float) -> Flight:
     s = common["scenario"]
-    return Flight(status=FlightStatus.NO_PLAN, message=message, path=np.zeros((0, s.dim)), times=np.zeros(0),
+    return Flight(status=FlightStatus.NO_PLAN, message=message, waypoints=np.zeros((0, s.dim)), times=np.zeros(0),
                   clearance=np.zeros(0), exposure=0.0, exposure_normalized=0.0, events=(), replans=(),
                   global_plan=gplan, global_path=np.zeros((0, s.dim)), global_trajectory=traj,
                   wall_time_s=time.perf_counter() - t_wall, **common)
@@ -322,6 +324,8 @@ class _Flyer:
     def finish(self, status: FlightStatus, message: str) -> Flight:
         s = self.ms.scenario
         path = np.asarray(self.path, float).reshape(-1, s.dim)
+        if status is FlightStatus.SUCCESS and len(path) > 1:
+            status, message = honest(status, judging_cost(s).evaluate(path).violations, message)
         times = np.asarray(self.times, float)
         exp = exposure(s, path, times, self.ms.cost.sample_spacing)
         glob = self.ms.glob.points.copy()
@@ -329,7 +333,7 @@ class _Flyer:
             a.setflags(write=False)
         clearance = np.asarray(self.clearance, float)
         clearance.setflags(write=False)
-        return Flight(status=status, message=message, path=path, times=times, clearance=clearance, exposure=exp,
+        return Flight(status=status, message=message, waypoints=path, times=times, clearance=clearance, exposure=exp,
                       exposure_normalized=exp / self.ms.cost.normalizer.threat_max, events=tuple(self.events),
                       replans=tuple(self.replans), global_plan=self.gplan, global_path=glob,
                       global_trajectory=self.traj, wall_time_s=time.perf_counter() - self.t_wall, **self.common)

@@ -11,26 +11,26 @@ import numpy as np
 
 from ..core.geometry import path_length
 from ..core.plan import Plan
+from ..core.status import ResultStatus, SolverStats
 from ..encoding import to_jsonable
 
 
-class FlightStatus(enum.StrEnum):
-    """How a flight ended. Only SUCCESS is truthy.
+class FlightStatus(ResultStatus):
+    """How a flight ended. SUCCESS and APPROXIMATE are truthy (the goal was reached).
 
-    SUCCESS: the goal was reached. COLLISION: the true clearance went below 0 (the vehicle touched a body,
-    known or not). LOITER: a hazard lay ahead, no verified safe piece was found before it, and the vehicle
-    holds at its last safe point (the rehearsal ends there). NO_PLAN: no verified global trajectory could be
-    made before take-off. TIMEOUT: the ``termination`` stopped the flight.
+    SUCCESS: the goal was reached within every limit. APPROXIMATE: the goal was reached, but the flown
+    path breaks a limit (named in the message). COLLISION: the true clearance went below 0 (the vehicle
+    touched a body, known or not). LOITER: a hazard lay ahead, no verified safe piece was found before it,
+    and the vehicle holds at its last safe point (the rehearsal ends there). NO_PLAN: no verified global
+    trajectory could be made before take-off. TIMEOUT: the ``termination`` stopped the flight.
     """
 
     SUCCESS = "SUCCESS"
+    APPROXIMATE = "APPROXIMATE"
     COLLISION = "COLLISION"
     LOITER = "LOITER"
     NO_PLAN = "NO_PLAN"
     TIMEOUT = "TIMEOUT"
-
-    def __bool__(self) -> bool:
-        return self is FlightStatus.SUCCESS
 
 
 class FlightEventKind(enum.StrEnum):
@@ -135,8 +135,8 @@ class Flight:
         Why the flight ended so.
     strategy : str
         ``local``, ``window`` or ``none``.
-    path : (n, dim) m
-        Positions flown (ENU).
+    waypoints : (n, dim) m
+        Positions flown (ENU) (``path`` is the former name, kept as an alias).
     times : (n,) s
         Flight time of each point, at the vehicle's constant speed.
     clearance : (n,) m
@@ -177,7 +177,7 @@ class Flight:
     status: FlightStatus
     message: str
     strategy: str
-    path: np.ndarray
+    waypoints: np.ndarray
     times: np.ndarray
     clearance: np.ndarray
     exposure: float
@@ -201,9 +201,19 @@ class Flight:
         return bool(self.status)
 
     @property
+    def path(self) -> np.ndarray:
+        """Deprecated name of :attr:`waypoints`."""
+        return self.waypoints
+
+    @property
+    def stats(self) -> SolverStats:
+        """Strategy, wall time (s), replans (iterations) and notes."""
+        return SolverStats(self.strategy, 0.0, float(self.wall_time_s), len(self.replans), {"notes": list(self.notes)})
+
+    @property
     def length(self) -> float:
         """Flown length (m)."""
-        return path_length(self.path)
+        return path_length(self.waypoints)
 
     @property
     def global_length(self) -> float:
@@ -254,7 +264,7 @@ class Flight:
             "sensor": self.sensor,
             "wall_time_s": self.wall_time_s,
             "notes": list(self.notes),
-            "path": self.path,
+            "path": self.waypoints,
             "times": self.times,
             "clearance": self.clearance,
             "events": [e.to_dict() for e in self.events],

@@ -10,7 +10,6 @@ binding constraint is named) or FAILED (the solver did not get there).
 
 from __future__ import annotations
 
-import enum
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -22,6 +21,7 @@ from ..core.cost import CostBreakdown
 from ..core.geometry import path_length
 from ..core.plan import Plan
 from ..core.scenario import Scenario
+from ..core.status import ResultStatus, SolverStats
 from ..encoding import to_jsonable
 from ..errors import InfeasibleError, SolverError
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
@@ -39,7 +39,7 @@ TIME_LIMIT_S = 10.0
 """Default wall-time budget of one ``refine`` call (s), model build included."""
 
 
-class RefineStatus(enum.StrEnum):
+class RefineStatus(ResultStatus):
     """Outcome of :func:`refine`. SUCCESS and FALLBACK_* carry a verified trajectory (``bool`` is True)."""
 
     SUCCESS = "SUCCESS"
@@ -48,9 +48,6 @@ class RefineStatus(enum.StrEnum):
     FALLBACK_DISCRETE = "FALLBACK_DISCRETE"
     INFEASIBLE = "INFEASIBLE"
     FAILED = "FAILED"
-
-    def __bool__(self) -> bool:
-        return self not in (RefineStatus.INFEASIBLE, RefineStatus.FAILED)
 
 
 _FALLBACK = {"smooth": RefineStatus.FALLBACK_SMOOTH, "resample": RefineStatus.FALLBACK_RESAMPLED,
@@ -152,9 +149,23 @@ class Trajectory:
     stage: str
     plan: Plan = field(repr=False, compare=False, default=None)
 
+    def __post_init__(self) -> None:
+        # The one guard behind every status refine can give: a usable status needs a verified path.
+        if self.report.status and not self.verification.ok:
+            first = self.verification.failures[0] if self.verification.failures else "verification failed"
+            object.__setattr__(self, "report", replace(self.report, status=RefineStatus.FAILED,
+                                                       message=f"{self.report.message}; unverified: {first}"))
+
     @property
     def status(self) -> RefineStatus:
         return self.report.status
+
+    @property
+    def stats(self) -> SolverStats:
+        """Backend, model build and verification time (setup, s), IPOPT time (s), IPOPT iterations, raw extras."""
+        r = self.report
+        return SolverStats(r.backend, max(0.0, float(r.wall_time_s - r.solve_time_s)), float(r.solve_time_s),
+                           int(r.iterations), r.extra)
 
     @property
     def length(self) -> float:

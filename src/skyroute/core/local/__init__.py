@@ -22,7 +22,21 @@ from .simulate import default_termination as default_termination
 from .simulate import linear_target as linear_target
 from .simulate import simulate as simulate
 
+LOCAL_PLANNERS: dict[str, type[LocalPlanner]] = {cls.name: cls for cls in (PotentialField, Bug2, PotentialFieldBug2)}
+"""The local planners by name (``apf``, ``bug2``, ``apf-bug2``)."""
+
+
+def local_planner(name: str, **params) -> LocalPlanner:
+    """A local planner instance from its name and hyperparameters."""
+    if name not in LOCAL_PLANNERS:
+        raise ValueError(f"The 'planner' parameter of simulate must be one of {sorted(LOCAL_PLANNERS)}. "
+                         f"Got {name!r} instead.")
+    return LOCAL_PLANNERS[name](**params)
+
+
 __all__ = [
+    "LOCAL_PLANNERS",
+    "local_planner",
     "Bug2",
     "Event",
     "EventKind",

@@ -12,6 +12,7 @@ import numpy as np
 from ..geometry import path_length
 from ..plan import Status, Termination
 from ..scenario import Scenario
+from ..status import SolverStats, honest
 from ._params import jsonable_params
 from ._stepper import Event, EventKind, LocalPlanner, run, world_bodies
 from .sensor import Sensor
@@ -36,7 +37,7 @@ class Simulation:
     ----------
     status : Status
         SUCCESS (target reached), LOCAL_MINIMUM, NO_PATH, TIMEOUT or COLLISION.
-    path : (n, dim) positions flown (m).
+    waypoints : (n, dim) positions flown (m) (``path`` is the former name, kept as an alias).
     times : (n,) time at each point (s), at the vehicle's constant speed.
     targets : (n, dim) the target's position at each point (m).
     clearance : (n,) true clearance to the nearest body (m): SDF minus vehicle radius.
@@ -49,7 +50,7 @@ class Simulation:
     """
 
     status: Status
-    path: np.ndarray
+    waypoints: np.ndarray
     times: np.ndarray
     targets: np.ndarray
     clearance: np.ndarray
@@ -71,9 +72,19 @@ class Simulation:
         return bool(self.status)
 
     @property
+    def path(self) -> np.ndarray:
+        """Deprecated name of :attr:`waypoints`."""
+        return self.waypoints
+
+    @property
+    def stats(self) -> SolverStats:
+        """Planner, wall time (s) and control steps (iterations)."""
+        return SolverStats(self.planner, 0.0, float(self.wall_time_s), max(0, len(self.waypoints) - 1))
+
+    @property
     def length(self) -> float:
         """Flown path length (m)."""
-        return path_length(self.path)
+        return path_length(self.waypoints)
 
     @property
     def flight_time_s(self) -> float:
@@ -108,7 +119,7 @@ class Simulation:
             "flight_time_s": self.flight_time_s,
             "min_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
             "wall_time_s": self.wall_time_s,
-            "path": self.path.tolist(),
+            "path": self.waypoints.tolist(),
             "times": self.times.tolist(),
             "targets": self.targets.tolist(),
             "clearance": clean,
@@ -179,9 +190,15 @@ def simulate(
     wall = time.perf_counter() - t0
     n, dim = len(trace.positions), scenario.dim
     distances = np.vstack(trace.distances) if n and bodies else np.full((n, 0), np.inf)
+    path = np.vstack(trace.positions) if n else np.zeros((0, dim))
+    status, message = trace.status, trace.message
+    if status is Status.SUCCESS and n > 1:
+        from ..problem import judging_cost
+
+        status, message = honest(status, judging_cost(scenario).evaluate(path).violations, message)
     return Simulation(
-        status=trace.status,
-        path=_frozen(np.vstack(trace.positions) if n else np.zeros((0, dim))),
+        status=status,
+        waypoints=_frozen(path),
         times=_frozen(np.asarray(trace.times, float)),
         targets=_frozen(np.vstack(trace.targets) if n else np.zeros((0, dim))),
         clearance=_frozen(distances.min(axis=1) if distances.shape[1] else np.full(n, np.inf)),
@@ -196,7 +213,7 @@ def simulate(
         sensor=None if sensor is None else jsonable_params(sensor),
         scenario_name=scenario.name,
         seed=seed,
-        message=trace.message,
+        message=message,
         wall_time_s=wall,
     )
 
