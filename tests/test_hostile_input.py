@@ -252,7 +252,8 @@ def test_export_of_a_verified_result_is_not_marked(tmp_path, capsys, fresh_limit
     code, err, _ = run_in_process(["export", str(result), "--format", "qgc", "--origin", "47,8,400"], capsys)
     assert code == 0, err
     doc = json.loads((tmp_path / "t.plan").read_text())
-    assert "skyrouteUnverified" not in doc and len(doc["mission"]["items"]) == 2
+    assert "skyrouteUnverified" not in doc
+    assert sum(item["command"] == 16 for item in doc["mission"]["items"]) == 2  # MAV_CMD_NAV_WAYPOINT per waypoint
 
 
 def test_mesh_symlink_escape_refused_unless_allowed(tmp_path, capsys, fresh_limits):
