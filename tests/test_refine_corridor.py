@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import skyroute
@@ -42,6 +42,8 @@ _SHAPES_2D = st.one_of(
 
 @settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(_SHAPES_2D, st.lists(st.floats(0, 20), min_size=4, max_size=4))
+# A segment ending at a diamond's centre: its SDF normal there is no face normal (found by hypothesis).
+@example({"type": "prism", "vertices": [[7.0, 6.0], [6.0, 7.0], [5.0, 6.0], [6.0, 5.0]]}, [0.0, 0.0, 6.0, 6.0])
 def test_planes_support_the_piece_and_touch_the_segment(shape, coords):
     """The plane of a segment holds the whole piece on one side and passes at the segment's clearance."""
     scenario = _world([shape])

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.collision import SEGMENTS, circle_polygon, ellipse_polygon, fcl_geometry, triangulate_polygon
-from ..core.geometry import Annulus, Box, Circle, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
+from ..core.geometry import Annulus, Box, Circle, Cylinder, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
 from ..core.scenario import Scenario
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -179,6 +179,22 @@ def _unit_normals(shape: Shape, q: np.ndarray, size: float) -> tuple[np.ndarray,
     return q, shape.sdf(q), n
 
 
+def _support(pc: Piece, n: np.ndarray) -> np.ndarray | None:
+    """Support function ``max over the piece of n . x`` (m) for unit normals n (k, dim); None if not closed form."""
+    shape, dim = pc.shape, n.shape[1]
+    if isinstance(shape, Circle | Sphere):
+        return n @ np.asarray(shape.center, float)[:dim] + shape.radius
+    vertical = np.maximum(n[:, 2] * pc.lo[2], n[:, 2] * pc.hi[2]) if dim == 3 else 0.0
+    if isinstance(shape, Prism):
+        return np.max(n[:, :2] @ np.asarray(shape.vertices, float).T, axis=1) + vertical
+    if isinstance(shape, Box):
+        return np.sum(np.maximum(n * pc.lo, n * pc.hi), axis=1)
+    if isinstance(shape, Cylinder):
+        c = np.asarray(shape.center, float)
+        return n[:, :2] @ c + shape.radius * np.linalg.norm(n[:, :2], axis=1) + vertical
+    return None
+
+
 def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray | None:
     """Segment parameter of the point nearest a convex polygon, for segments that miss it.
 
@@ -269,7 +285,14 @@ class Corridor:
             q, d = nearest_on_segments(pc.shape, a, b)
             q, d2, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
             ok = np.linalg.norm(n, axis=1) > 0.999
-            planes = [np.r_[n[k], n[k] @ q[k] - d2[k]] if ok[k] else None for k in range(len(a))]
+            beta = np.einsum("kd,kd->k", n, q) - d2
+            # A segment point inside the piece (or on an SDF kink) gives a normal that need not be the
+            # piece's face normal, and n . q - sdf(q) then cuts the piece: lift beta to the piece's
+            # support in direction n, which changes nothing for a point outside a convex piece.
+            support = _support(pc, n)
+            if support is not None:
+                beta = np.maximum(beta, support)
+            planes = [np.r_[n[k], beta[k]] if ok[k] else None for k in range(len(a))]
             return d, planes
         ds, planes = [], []
         for k, i in enumerate(segs):
