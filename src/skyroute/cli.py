@@ -97,7 +97,8 @@ def _weights_from(path: Path | None):
 
 def _cli_advice(message: str, path: Path) -> str:
     """An inconsistency message whose advice is a command, not a Python call."""
-    step = f"see the suggested repair with `skyroute weights {path}` and apply it with `skyroute weights {path} --repair`"
+    # Short, because errors are cut to one line of ~300 characters and the step must survive the cut.
+    step = f"repair it with `skyroute weights {path} --repair`"
     for python_call in ("or call suggest_repair()", "call suggest_repair()"):
         if python_call in message:
             return message.replace(python_call, f"or {step}" if python_call.startswith("or") else step)
