@@ -13,6 +13,8 @@ sys.path.insert(0, str(ROOT / "notebooks"))
 from build import NOTEBOOKS, execute  # noqa: E402
 
 
+# Executing a notebook costs 30-85 s on 2 cores; the default run stays short and `-m slow` runs them.
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(NOTEBOOKS))
 def test_notebook_executes(name, tmp_path, monkeypatch):
     monkeypatch.setenv("SKYROUTE_QUICK", "1")

@@ -362,6 +362,7 @@ def test_bad_executor_options_are_scenario_errors(tmp_path):
         run_study(small_study(), tmp_path / "x.csv", workers=0)
 
 
+@pytest.mark.slow  # starts a Dask LocalCluster (about 45 s on 2 cores)
 def test_dask_local_cluster_matches_serial(serial_rows, tmp_path):
     """``--local-cluster 2``: a real scheduler and two worker processes (a few seconds to start)."""
     pytest.importorskip("dask.distributed")
