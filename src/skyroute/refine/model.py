@@ -72,14 +72,25 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "acceptable_constr_viol_tol": 1e-8,
     "acceptable_iter": 2,
     "mu_strategy": "adaptive",
-    # Every round starts at the previous round's solution; IPOPT's multiplier warm start
-    # (warm_start_init_point) stalled or declared re-linearised corridors infeasible in tests, so the
-    # multipliers passed are ignored unless a caller turns it on.
     # The KKT systems are small: MUMPS's permutation and scaling cost more than they save.
     "mumps_permuting_scaling": 0,
     "mumps_scaling": 0,
 }
 """IPOPT options unless overridden; rows are scaled so that 1e-8 is far below every verification tolerance."""
+
+WARM_OPTIONS: dict[str, Any] = {
+    "warm_start_init_point": "yes",
+    "mu_strategy": "monotone",
+    "mu_init": 1e-4,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_bound_frac": 1e-6,
+    "warm_start_slack_bound_push": 1e-6,
+    "warm_start_slack_bound_frac": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
+}
+"""Over the defaults for a round that starts from the previous round's solution and multipliers: the
+iterate is already near a KKT point of a problem that changed only in its planes, and re-centring it
+(IPOPT's default mu_init = 0.1 and bound push) cost 100-300 iterations a round, against 10-40 warm."""
 
 RAMP_SLOTS = 1
 """The obstacle and no-fly ramps see a segment's nearest pieces only (slots are ordered by distance);
@@ -178,9 +189,12 @@ def _deadline_callback(ca, nx: int, ng: int, np_: int):
 class RefineNLP:
     """The NLP of this module for one :class:`ModelKey`; :meth:`solve` re-solves it with new parameters.
 
-    Per-segment terms (the cost integrals, the plane rows, the altitude samples) are one small SX
-    function mapped over the segments inside an MX graph, so building the solver costs about the same
-    for 10 or 100 waypoints and every derivative is generated once.
+    The objective is a sum of per-segment terms, each depending on one segment's two waypoints. Its
+    derivatives are generated once on one segment's small SX function (value, gradient and the
+    ``2 dim x 2 dim`` Hessian block) and mapped over the segments; the blocks are added into the
+    banded Lagrangian Hessian by one constant sparse matrix. Expanding the whole graph instead made
+    CasADi differentiate every segment's copy separately: 0.3-0.5 s per build in 2D and 0.7-1.3 s in
+    3D, for derivatives that are all the same function. The constraints are cheap and are expanded.
     """
 
     def __init__(self, key: ModelKey):
@@ -214,26 +228,28 @@ class RefineNLP:
         if terrain:
             floor, ceiling = p("ground_floor", m), p("ground_ceiling", m)
         self.parameters = par
+        P = ca.vertcat(*[sym[name] for name in par.slices])
 
-        seg_fn = _segment_function(ca, key)
+        fns = _segment_functions(ca, key)
         terrain_fn = _terrain_function(ca, key)
         X = ca.MX.sym("x", dim, n)
         tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
         xvec = ca.vertcat(ca.vec(X), tau)
         W = ca.repmat(o, 1, n) + S * X  # world metres
+        A, B = W[:, :-1], W[:, 1:]
         U = X[:, 1:] - X[:, :-1]  # scaled segments
         Hx, Hy = U[0, :], U[1, :]
         h2 = Hx**2 + Hy**2
         hn = ca.sqrt(h2 + _EPS)
-        l_seg = S * ca.sqrt(ca.sum1(U**2) + _EPS)  # metres
-        common = ca.vertcat(S, coef[2:6], margin, influence, cruise, base, threats, hills, fence)
-        seg = seg_fn.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(planes, K * (dim + 1), m),
-                                      ca.reshape(ramp_w, 2 * K, m), common)
+        common = ca.vertcat(S, coef[0], coef[2:6], margin, influence, cruise, base, reg * m / L0**2,
+                            threats, hills, fence)
+        PL, RW = ca.reshape(planes, K * (dim + 1), m), ca.reshape(ramp_w, 2 * K, m)
+        seg_args = [A, B, PL, RW, ca.repmat(common, 1, m)]
+        J = coef[1] * ca.sum1(tau) + ca.sum2(fns.cost.map(m, "serial")(*seg_args))
+        seg_rows = fns.rows.map(m, "serial")(A, B, PL, ca.repmat(common, 1, m))
         cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
         dot = Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:]
         theta = ca.atan2(cross, dot)
-        J = coef[0] * ca.sum2(l_seg) + coef[1] * ca.sum1(tau) + ca.sum2(seg[0])
-        J = J + reg * m * ca.sumsqr(U) * S**2 / L0**2
 
         rows = _Layout()
         g = []
@@ -257,25 +273,59 @@ class RefineNLP:
         add("attack_cos", (ea[0] * Hx[-1] + ea[1] * Hy[-1]) / hn[-1] - cos_tol)
         if dim == 3:
             add("climb", ca.atan2(U[2, :], hn))
+        n_alt = 0
         if terrain:  # without terrain the altitude band is a bound on z
             ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
-            add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg[3]).T))
+            n_alt = n - 2
+            add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg_rows[2]).T))
             # Both ends above the segment's floor, below its ceiling: the straight segment between them is too.
             add("ground_floor", ca.horzcat(W[2, :-1] - floor.T, W[2, 1:] - floor.T) / S)
             add("ground_ceiling", ca.horzcat(ceiling.T - W[2, :-1], ceiling.T - W[2, 1:]) / S)
-        add("planes_start", seg[1])  # segment-major: row i * K + k
-        add("planes_end", seg[2])
+        add("planes_start", seg_rows[0])  # segment-major: row i * K + k
+        add("planes_end", seg_rows[1])
         self.rows = rows
         gvec = ca.vertcat(*g)
-        P = ca.vertcat(*[sym[name] for name in par.slices])
+
+        # Constraints: expanded (cheap), with their Jacobian.
+        xs, ps = ca.SX.sym("x", xvec.numel()), ca.SX.sym("p", P.numel())
+        g_sx = ca.Function("g", [xvec, P], [gvec]).expand()(xs, ps)
+        jac_g = ca.Function("nlp_jac_g", [xs, ps], [g_sx, ca.jacobian(g_sx, xs)])
+        self._g = ca.Function("g", [xs, ps], [g_sx])
+
+        # Objective gradient: each segment's (a, b) gradient (m) added into its two waypoints (scaled).
+        G = fns.grad.map(m, "serial")(*seg_args)
+        z = ca.MX.zeros(dim, 1)
+        GX = ca.horzcat(G[:dim, :], z) + ca.horzcat(z, G[dim:, :])
+        grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
+
+        # Lagrangian Hessian (upper triangle): the segment blocks, plus the expanded Hessian of the
+        # nonlinear rows that are not per-segment (turn, length, courses, climb, waypoint ground).
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gvec.numel())
+        lam_alt = ca.MX(0, m)
+        if terrain:
+            alt = rows.slices["altitude"]
+            lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
+        HS = fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
+        sp_seg, assemble = _block_assembly(dim, n, xvec.numel())
+        H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
+        keep = [i for name, sl in rows.slices.items() if not name.startswith("planes") for i in range(sl.start, sl.stop)
+                if not (name == "altitude" and i >= sl.start + n_alt)]
+        lr = ca.SX.sym("lam", len(keep))
+        rest_sx = ca.Function("g_rest", [xvec, P], [gvec[keep]]).expand()(xs, ps)
+        h_rest = ca.Function("h_rest", [xs, ps, lr], [ca.triu(ca.hessian(ca.dot(lr, rest_sx), xs)[0])])
+        H = H + h_rest(xvec, P, lam_g[keep])
+        hess_lag = ca.Function("nlp_hess_l", [xvec, P, lam_f, lam_g], [H])
+
         opts = dict(IPOPT_DEFAULTS)
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
         self._callback = _deadline_callback(ca, xvec.numel(), gvec.numel(), P.numel())
-        self._solver = ca.nlpsol("skyroute_refine", "ipopt", {"x": xvec, "p": P, "f": J, "g": gvec},
-                                 {"ipopt": opts, "print_time": False, "error_on_fail": False, "expand": True,
-                                  "iteration_callback": self._callback})
-        self._g = ca.Function("g", [xvec, P], [gvec])
+        nlp = {"x": xvec, "p": P, "f": J, "g": gvec}
+        common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
+                       "hess_lag": hess_lag, "iteration_callback": self._callback}
+        self._solver = ca.nlpsol("skyroute_refine", "ipopt", nlp, {"ipopt": opts, **common_opts})
+        warm = {**opts, **WARM_OPTIONS, **dict(key.ipopt)}
+        self._warm_solver = ca.nlpsol("skyroute_refine_warm", "ipopt", nlp, {"ipopt": warm, **common_opts})
         self.n_variables = int(xvec.numel())
         self.n_constraints = int(gvec.numel())
         self.build_s = time.perf_counter() - t0
@@ -288,21 +338,47 @@ class RefineNLP:
               ubg: np.ndarray, *, lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
               deadline: float = math.inf) -> Solution:
         """One IPOPT solve from scaled ``x0``; stops at ``deadline`` (``time.perf_counter`` s). Never raises
-        for a solver failure (the status says it)."""
+        for a solver failure (the status says it). With multipliers ``lam_g0``, ``lam_x0`` (the previous
+        round's) the solve is warm-started (:data:`WARM_OPTIONS`)."""
         self._callback.deadline = deadline
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        solver = self._solver
         if lam_g0 is not None:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
-        sol = self._solver(**args)
+            solver = self._warm_solver
+        sol = solver(**args)
         elapsed = time.perf_counter() - t0
-        stats = self._solver.stats()
+        stats = solver.stats()
         x = np.asarray(sol["x"], float).ravel()
         status = str(stats.get("return_status", "unknown"))
         success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and bool(np.all(np.isfinite(x)))
         plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
         return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
                         float(sol["f"]), status, success, int(stats.get("iter_count", 0)), elapsed, plain)
+
+
+def _block_assembly(dim: int, n: int, nx: int):
+    """Sparsity of the upper triangle of the waypoint Hessian and the 0/1 matrix that adds the segment
+    blocks into its nonzeros: block i (``2 dim`` square, column-major, over waypoints i and i + 1) goes to
+    rows and columns ``i dim .. (i + 2) dim``; neighbouring blocks overlap on their shared waypoint."""
+    import casadi as ca
+    from scipy.sparse import coo_matrix
+
+    q = 2 * dim
+    entries: dict[tuple[int, int], list[int]] = {}
+    for i in range(n - 1):
+        for c in range(q):
+            for r in range(c + 1):
+                entries.setdefault((i * dim + r, i * dim + c), []).append(i * q * q + c * q + r)
+    order = sorted(entries, key=lambda rc: (rc[1], rc[0]))  # column-major, as CasADi stores nonzeros
+    rows_, cols_ = zip(*order, strict=True)
+    sp = ca.Sparsity.triplet(nx, nx, list(rows_), list(cols_))
+    ii = [k for k, rc in enumerate(order) for _ in entries[rc]]
+    jj = [j for rc in order for j in entries[rc]]
+    mat = coo_matrix((np.ones(len(ii)), (ii, jj)), shape=(len(order), (n - 1) * q * q)).tocsc()
+    assemble = ca.DM(ca.Sparsity(mat.shape[0], mat.shape[1], mat.indptr.tolist(), mat.indices.tolist()), mat.data)
+    return sp, assemble
 
 
 def _terrain_function(ca, key: ModelKey):
@@ -320,22 +396,32 @@ def _terrain_function(ca, key: ModelKey):
     return ca.Function("terrain", [xy, prm], [h])
 
 
-def _segment_function(ca, key: ModelKey):
-    """One segment a-b (m): its cost integral, plane rows (start, end) and altitude rows at the samples.
+@dataclass(frozen=True)
+class _SegmentFunctions:
+    cost: Any  # (a, b, planes, ramp_w, common) -> cost (1)
+    grad: Any  # same inputs -> d cost / d(a, b) (2 dim)
+    hess: Any  # same inputs, lam_f, lam_alt (samples) -> vec of the (2 dim)^2 Lagrangian Hessian block
+    rows: Any  # (a, b, planes, common) -> plane rows at a (K), at b (K), altitude rows at the samples
 
-    ``common = [S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, threats, hills, fence]``.
+
+def _segment_functions(ca, key: ModelKey) -> _SegmentFunctions:
+    """One segment a-b (m): its weighted cost, plane rows and altitude rows, and their derivatives.
+
+    ``common = [S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, reg m / L0^2,
+    threats, hills, fence]``. The cost is ``c_len |u| + |u| * trapezoid[...] + reg m |u|^2 / L0^2``.
     """
     dim, K, ns = key.dim, key.slots, key.samples
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
     n_thr = key.threats * (dim + 2)
-    common = ca.SX.sym("common", 9 + n_thr + 4 * key.hills + 6)
-    S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(8))
-    threats = common[9 : 9 + key.threats * (dim + 2)]
+    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
+    S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(9))
+    base, reg = common[9], common[10]
+    threats = common[11 : 11 + n_thr]
     terrain = _terrain_function(ca, key)
-    tprm = ca.vertcat(common[8], common[9 + n_thr : 9 + n_thr + 4 * key.hills])
-    fence = common[9 + n_thr + 4 * key.hills :]
+    tprm = ca.vertcat(base, common[11 + n_thr : 11 + n_thr + 4 * key.hills])
+    fence = common[11 + n_thr + 4 * key.hills :]
     u = b - a
     length = ca.sqrt(ca.sumsqr(u) + _EPS * S**2)
     ts = [k / (ns + 1) for k in range(ns + 2)]
@@ -361,13 +447,21 @@ def _segment_function(ca, key: ModelKey):
             if 0 < t < 1 and (key.grid is not None or key.hills):
                 alt_rows.append(agl / S)
         acc = acc + wt * f
-    cost = length * acc / (ns + 1)
-    rows_a = [(ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim]) / S for k in range(K)]
-    rows_b = [(ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim]) / S for k in range(K)]
-    outs = [cost, ca.vertcat(*rows_a), ca.vertcat(*rows_b)]
-    if alt_rows:
-        outs.append(ca.vertcat(*alt_rows))
-    return ca.Function("segment", [a, b, pl, rw, common], outs)
+    cost = c_len * length + length * acc / (ns + 1) + reg * ca.sumsqr(u)
+    ab = ca.vertcat(a, b)
+    alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
+    lam_f, lam_alt = ca.SX.sym("lam_f"), ca.SX.sym("lam_alt", alt.numel())
+    hess = ca.hessian(lam_f * cost + ca.dot(lam_alt, alt), ab)[0]
+    ins = [a, b, pl, rw, common]
+    rows_a = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim] for k in range(K)]
+    rows_b = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim] for k in range(K)]
+    return _SegmentFunctions(
+        cost=ca.Function("segment_cost", ins, [cost]),
+        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ab)]),
+        hess=ca.Function("segment_hess", [*ins, lam_f, lam_alt], [ca.vec(ca.densify(hess))]),
+        rows=ca.Function("segment_rows", [a, b, pl, common],
+                         [ca.vertcat(*rows_a) / S, ca.vertcat(*rows_b) / S, alt]),
+    )
 
 
 def _smax(a, b):
