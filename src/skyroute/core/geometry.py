@@ -337,14 +337,18 @@ class Ellipsoid(Shape):
 
 
 def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 90) -> np.ndarray:
-    """Exact distance to an axis-aligned ellipsoid centred at 0 (Eberly's method, vectorised bisection).
+    """Exact distance to an axis-aligned ellipsoid centred at 0 (Eberly's method, vectorised).
 
     The closest point is ``y_i = r_i^2 x_i / (r_i^2 - r_0^2 + u)`` for the root ``u > 0`` of
     ``g(u) = sum (r_i x_i / (r_i^2 - r_0^2 + u))^2 - 1`` (``u = t + r_0^2`` in Eberly's notation, so
     that ``u`` keeps full relative precision near the smallest-axis plane), bracketed by
-    ``[r_0 x_0, |r x|]``. The degenerate case (``x`` inside, on the plane of the smallest axis, within
-    the evolute) has the closed form at ``u = 0``; it replaces the bisection result there.
+    ``[r_0 x_0, |r x|]``. ``g`` is convex and decreasing there, so Newton steps kept inside the bracket
+    (bisection when a step would leave it) converge in a handful of iterations where plain bisection
+    took 90. The degenerate case (``x`` inside, on the plane of the smallest axis, within the evolute)
+    has the closed form at ``u = 0``; it replaces the iteration's result there.
     """
+    if np.all(radii == radii[0]):  # a ball
+        return np.linalg.norm(x, axis=1) - radii[0]
     order = np.argsort(radii)
     r = radii[order]
     z = np.abs(x[:, order])
@@ -353,13 +357,25 @@ def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 90) -> np
     shift = r * r - r0 * r0  # r_i^2 - r_0^2 >= 0
     lo = r0 * z[:, 0]
     hi = np.maximum(np.sqrt(((r * z) ** 2).sum(axis=1)), lo)
+    u = 0.5 * (lo + hi)
+    act = np.arange(len(z))  # points still iterating
     for _ in range(iterations):
-        u = 0.5 * (lo + hi)
+        za, ua, la, ha = z[act], u[act], lo[act], hi[act]
         with np.errstate(divide="ignore", invalid="ignore"):
-            g = ((r * z / (shift + u[:, None])) ** 2).sum(axis=1) - 1.0
+            den = shift + ua[:, None]
+            t2 = (r * za / den) ** 2
+            g = t2.sum(axis=1) - 1.0
+            newton = ua + g / (2.0 * (t2 / den).sum(axis=1))
         pos = g > 0
-        lo = np.where(pos, u, lo)
-        hi = np.where(pos, hi, u)
+        la, ha = np.where(pos, ua, la), np.where(pos, ha, ua)
+        ok = np.isfinite(newton) & (newton > la) & (newton < ha)
+        nxt = np.where(ok, newton, 0.5 * (la + ha))
+        u[act], lo[act], hi[act] = nxt, la, ha
+        done = (np.abs(nxt - ua) <= 1e-14 * np.maximum(ua, 1e-300)) | (ha - la <= 1e-14 * np.maximum(ha, 1e-300))
+        act = act[~done]
+        if not len(act):
+            break
+    lo = hi = u
     u = 0.5 * (lo + hi)
     with np.errstate(divide="ignore", invalid="ignore"):
         y = r * r * z / (shift + u[:, None])
