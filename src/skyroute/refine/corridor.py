@@ -28,8 +28,8 @@ from ..core.scenario import Scenario
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _COARSE = 8  # samples of a segment that bracket its nearest point before the golden-section search
-_GOLDEN_ITERATIONS = 10  # bracket shrinks to 0.618^10 ~ 8e-3 of 1/4 of the segment: any t gives a valid
-# (supporting) plane, and near the minimum the SDF is flat, so the plane is within ~1e-4 of the tangent one
+_GOLDEN_ITERATIONS = 16  # bracket shrinks to 0.618^16 ~ 5e-4 of 1/4 of the segment; any t gives a valid
+# (supporting) plane, but 10 steps (looser planes) moved paper_3d and random_3d_1 to worse local optima
 
 
 @dataclass(frozen=True, eq=False)
