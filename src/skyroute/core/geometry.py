@@ -76,25 +76,36 @@ def _segments_distance_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
 def polygon_sdf(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Signed distance of 2D points (n, 2) to a simple polygon (m, 2), negative inside.
 
-    One vectorised pass per edge (polygons have few edges, clouds of points are large).
+    Few points (the corridor's golden-section searches call this thousands of times with a handful):
+    all edges at once on (points, edges) arrays. Many points: one vectorised pass per edge, which
+    keeps the temporaries small (4x faster than the (points, edges) arrays at 10^5 points).
     """
-    px, py = p[:, 0], p[:, 1]
-    best = np.full(len(p), np.inf)
-    inside = np.zeros(len(p), bool)
-    m = len(vertices)
-    for i in range(m):
-        ax, ay = vertices[i]
-        bx, by = vertices[(i + 1) % m]
-        ex, ey = bx - ax, by - ay
-        wx, wy = px - ax, py - ay
-        t = np.clip((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
-        dx, dy = wx - t * ex, wy - t * ey
-        np.minimum(best, dx * dx + dy * dy, out=best)
+    v = np.asarray(vertices, float)
+    e = np.roll(v, -1, axis=0) - v
+    px, py = p[:, 0:1], p[:, 1:2]
+    if len(p) * len(v) <= 4096:
+        wx, wy = px - v[None, :, 0], py - v[None, :, 1]
+        t = np.clip((wx * e[:, 0] + wy * e[:, 1]) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0.0, 1.0)
+        dx, dy = wx - t * e[:, 0], wy - t * e[:, 1]
+        best = np.min(dx * dx + dy * dy, axis=1)
         # Crossing-number parity: a ray towards +x crosses the edge when the edge straddles the point's y.
-        straddle = (ay > py) != (by > py)
+        straddle = (v[:, 1] > py) != ((v[:, 1] + e[:, 1]) > py)
         with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = ax + (py - ay) * ex / (by - ay)
-        inside ^= straddle & (px < x_cross)
+            x_cross = v[:, 0] + (py - v[:, 1]) * e[:, 0] / e[:, 1]
+        inside = np.count_nonzero(straddle & (px < x_cross), axis=1) % 2 == 1
+    else:
+        px, py = p[:, 0], p[:, 1]
+        best = np.full(len(p), np.inf)
+        inside = np.zeros(len(p), bool)
+        for (ax, ay), (ex, ey) in zip(v, e, strict=True):
+            wx, wy = px - ax, py - ay
+            t = np.clip((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
+            dx, dy = wx - t * ex, wy - t * ey
+            np.minimum(best, dx * dx + dy * dy, out=best)
+            straddle = (ay > py) != (ay + ey > py)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x_cross = ax + (py - ay) * ex / ey
+            inside ^= straddle & (px < x_cross)
     dist = np.sqrt(best)
     return np.where(inside, -dist, dist)
 
