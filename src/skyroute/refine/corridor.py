@@ -17,19 +17,29 @@ their planes are not guaranteed to separate, and the verifier decides.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.collision import SEGMENTS, circle_polygon, ellipse_polygon, fcl_geometry, triangulate_polygon
-from ..core.geometry import Annulus, Box, Circle, Cylinder, Ellipsoid, Mesh, Prism, Shape, Sphere, sdf_gradient
+from ..core.geometry import (
+    Annulus,
+    Box,
+    Circle,
+    Cylinder,
+    Ellipsoid,
+    Mesh,
+    Prism,
+    Shape,
+    Sphere,
+    sdf_gradient,
+)
 from ..core.scenario import Scenario
 
-_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
-_COARSE = 8  # samples of a segment that bracket its nearest point before the golden-section search
-_GOLDEN_ITERATIONS = 16  # bracket shrinks to 0.618^16 ~ 5e-4 of 1/4 of the segment; any t gives a valid
-# (supporting) plane, but 10 steps (looser planes) moved paper_3d and random_3d_1 to worse local optima
+_COARSE = 8  # samples of a segment that bracket its nearest point before the zoom
+_ZOOM_SAMPLES = 17
+_ZOOM_LEVELS = 4  # bracket 1/4 -> 6e-5 of the segment; any t gives a valid (supporting) plane, but looser
+# planes (a golden-section search cut to 10 steps, ~2e-3) moved paper_3d and random_3d_1 to worse optima
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,7 +116,7 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     """Point of each segment a[k]-b[k] nearest the convex ``shape`` and its signed distance (m).
 
     ``sdf(a + t (b - a))`` is convex in ``t`` for a convex shape, so a coarse scan brackets the minimum
-    and a golden-section search closes in on it. Circles and spheres are solved in closed form.
+    and a zoom of a few sampled levels closes in on it. Circles and spheres are solved in closed form.
     """
     a, b = np.atleast_2d(a), np.atleast_2d(b)
     e = b - a
@@ -137,23 +147,19 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     k = np.argmin(vals, axis=1)
     lo, hi = ts[np.maximum(k - 1, 0)], ts[np.minimum(k + 1, _COARSE)]
 
-    def f(t):
-        return shape.sdf(a + t[:, None] * e)
-
-    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
-    f1, f2 = f(x1), f(x2)
-    for _ in range(_GOLDEN_ITERATIONS):
-        left = f1 < f2
-        hi = np.where(left, x2, hi)
-        lo = np.where(left, lo, x1)
-        x2n = np.where(left, x1, lo + _GOLDEN * (hi - lo))
-        x1n = np.where(left, hi - _GOLDEN * (hi - lo), x2)
-        fn = f(np.where(left, x1n, x2n))
-        f2, f1 = np.where(left, f1, fn), np.where(left, fn, f2)
-        x1, x2 = x1n, x2n
-    t = np.where(f1 < f2, x1, x2)
-    best = np.minimum(f1, f2)
-    scan = vals[np.arange(m), k]
+    # Zoom in: each level samples _ZOOM_SAMPLES points over the bracket in one sdf call (per-call cost
+    # dominates at these sizes) and keeps the best sample's two neighbours, which for a convex sdf
+    # still hold the minimum; the bracket shrinks 8x per level.
+    u = np.linspace(0.0, 1.0, _ZOOM_SAMPLES)
+    rows = np.arange(m)
+    for _ in range(_ZOOM_LEVELS):
+        tt = lo[:, None] + (hi - lo)[:, None] * u[None, :]  # (m, samples)
+        vv = shape.sdf((a[:, None, :] + tt[:, :, None] * e[:, None, :]).reshape(-1, dim)).reshape(m, -1)
+        j = np.argmin(vv, axis=1)
+        t, best = tt[rows, j], vv[rows, j]
+        step = (hi - lo) / (_ZOOM_SAMPLES - 1)
+        lo, hi = np.maximum(t - step, 0.0), np.minimum(t + step, 1.0)
+    scan = vals[rows, k]
     t = np.where(scan < best, ts[k], t)  # a kink at the scan point (a box corner): keep the sample
     p = a + t[:, None] * e
     return p, shape.sdf(p)
