@@ -12,6 +12,8 @@ from .world import draw_world, new_figure, save, spread_labels
 
 _EVENT_MARKERS = {"hit": ("x", "k"), "leave": ("+", "k"), "switch": ("D", "#CC79A7"),
                   "fault_start": ("v", "#D55E00"), "fault_end": ("^", "#D55E00")}
+EVENT_NAMES = {"hit": "hit point", "leave": "leave point", "switch": "mode switch", "fault_start": "sensor fault starts",
+               "fault_end": "sensor fault ends"}
 
 
 def flown_path(sim) -> np.ndarray:
@@ -50,10 +52,15 @@ def draw_simulation(ax, scenario, sim, *, label: str | None = None, colour: str 
             ax.plot(p[a : b + 1, 0], p[a : b + 1, 1], "-", lw=1.8, color=MODES.get(m, "k"), label=tag, zorder=4)
     else:
         ax.plot(p[:, 0], p[:, 1], "-", lw=1.6, color=colour, label=f"{label or sim.planner} ({sim.length:.1f} m)", zorder=4)
+    named = {h.get_label() for h in ax.get_lines()}
     for e in sim.events:
         if e.kind.value in _EVENT_MARKERS:
             marker, c = _EVENT_MARKERS[e.kind.value]
-            ax.plot(e.position[0], e.position[1], marker, color=c, ms=6, mew=1.5, zorder=5)
+            # Each kind of marker once in the legend: a reader is not left to guess what a diamond means.
+            name = EVENT_NAMES[e.kind.value]
+            ax.plot(e.position[0], e.position[1], marker, color=c, ms=6, mew=1.5, zorder=5,
+                    label=None if name in named else name)
+            named.add(name)
     if np.ptp(sim.targets[:, :2], axis=0).max(initial=0.0) > 1e-9:
         ax.plot(sim.targets[:, 0], sim.targets[:, 1], label="target track", zorder=3, **TRACK)
         _time_marks(ax, sim.times, sim.targets)

@@ -11,13 +11,15 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from ..core.geometry import outline_xy
-from .style import FLOWN, FONT_TITLE, GLOBAL, TRACK, legend, legend_below, series
+from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, TRACK, composite, legend, legend_below, series
 from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save, spread_labels
 
 _PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))
 _MARKERS = {"detection": ("o", "#F0E442"), "replan_start": ("D", "#CC79A7"), "rejoin": ("^", "#009E73"),
             "fault_start": ("v", "#D55E00"), "fault_end": ("^", "#D55E00"), "collision": ("X", "#c0392b"),
             "loiter": ("s", "#c0392b")}
+_EVENT_NAMES = {"detection": "detection", "replan_start": "replan starts", "rejoin": "rejoin", "fault_start": "sensor fault starts",
+                "fault_end": "sensor fault ends", "collision": "collision", "loiter": "loiter"}
 
 
 def _centre(obj) -> np.ndarray | None:
@@ -54,10 +56,12 @@ def draw_tracks(ax, scenario, t_end: float, *, marks: int = 4, upto: float | Non
     return artists
 
 
-def draw_events(ax, scenario, t: float, *, known: set[int] | None = None, at: dict[int, float] | None = None) -> list:
+def draw_events(ax, scenario, t: float, *, known: set[int] | None = None, at: dict[int, float] | None = None,
+                labels: bool = False) -> list:
     """Draw the scenario's events as they are at time ``t`` (s) (moving ones where they are then); events not
     yet appeared are left out. With ``known`` (event indices), unknown ones are drawn dashed and faint;
-    ``at`` maps event indices to their own time (s) instead of ``t``."""
+    ``at`` maps event indices to their own time (s) instead of ``t``; with ``labels`` each is named in the legend
+    (pop-up obstacle, no-fly zone or threat and the time it appears)."""
     artists = []
     for i, ev in enumerate(scenario.events):
         t_ev = t
@@ -67,14 +71,21 @@ def draw_events(ax, scenario, t: float, *, known: set[int] | None = None, at: di
             continue
         seen = known is None or i in known
         style = {"alpha": 0.7 if seen else 0.25, "ls": "-" if seen else "--", "lw": 1.2}
+        what = "threat" if ev.threat is not None else ("obstacle" if ev.kind == "obstacle" else "no-fly zone")
+        moving = " moving" if ev.velocity is not None else ""
+        name = f"pop-up{moving} {what} (from t = {ev.appear_s:g} s)" if labels else None
         if ev.threat is not None:
+            # Hatched like every event, and as translucent as the threats known before take-off.
             th = ev.threat_at(t)
-            artists.append(ax.add_patch(CirclePatch(th.position[:2], th.radius, fc=THREAT, ec=THREAT, **style)))
+            artists.append(ax.add_patch(CirclePatch(th.position[:2], th.radius, fc=composite(THREAT, 0.35), ec=THREAT,
+                                                    hatch="//", label=name, **{**style, "alpha": 0.8 if seen else 0.3})))
+            t = t_ev
             continue
         colour = OBSTACLE if ev.kind == "obstacle" else NO_FLY
         outline = outline_xy(ev.shape_at(t))
         if outline is not None:
-            artists.append(ax.add_patch(PolygonPatch(outline, closed=True, fc=colour, ec="k", hatch="//", **style)))
+            artists.append(ax.add_patch(PolygonPatch(outline, closed=True, fc=colour, ec="k", hatch="//", label=name,
+                                                     **style)))
         t = t_ev
     return artists
 
@@ -99,8 +110,13 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
         # at its final place the route would seem to pass through it.
         moving = {i: closest_approach(flight, ev) for i, ev in enumerate(s.events)
                   if ev.velocity is not None and len(flight.times)}
-        draw_events(ax, s, flight.flight_time_s, at={i: tm for i, (tm, _) in moving.items()})
-        draw_tracks(ax, s, flight.flight_time_s)
+        draw_events(ax, s, flight.flight_time_s, at={i: tm for i, (tm, _) in moving.items()}, labels=True)
+        from matplotlib.text import Annotation
+
+        # Time marks join the labels spread apart at the end: the track's and the vehicle's may meet.
+        texts += [a for a in draw_tracks(ax, s, flight.flight_time_s) if isinstance(a, Annotation)]
+        if moving:
+            texts += _vehicle_marks(ax, flight)
         for i, (tm, _) in moving.items():
             c = _centre(s.events[i].threat_at(tm) if s.events[i].threat is not None else s.events[i].shape_at(tm))
             ax.annotate(f"here at t={tm:.1f}s (closest)", c, xytext=(12, 0), textcoords="offset points", ha="left",
@@ -111,17 +127,38 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
         ax.plot(g[:, 0], g[:, 1], label=f"global ({flight.global_length:.1f} m)", zorder=4, **GLOBAL)
     for k, r in enumerate(flight.pieces):
         w = r.waypoints
-        ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=2.4, alpha=0.8, zorder=4,
-                label=f"piece #{r.number} ({r.trigger}, {r.wall_time_s:.2f} s)")
+        # A wide translucent band under the flown line: where the vehicle flew a piece the line stays blue and
+        # the band keeps the piece's own colour (a thin line over an opaque one mixed into a third colour).
+        ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=6.0, alpha=0.45, zorder=4,
+                solid_capstyle="round", label=f"piece #{r.number} ({r.trigger}, {r.wall_time_s:.2f} s)")
     p = _flown(flight)
     if len(p):
-        # Thinner than the pieces under it: where the vehicle flew a piece, both stay visible.
-        ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **{**FLOWN, "lw": 1.1})
+        ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **FLOWN)
+    named: set[str] = set()
     for e in flight.events:
         if e.kind.value in _MARKERS:
             m, c = _MARKERS[e.kind.value]
-            ax.plot(e.position[0], e.position[1], m, color=c, ms=7, mec="k", mew=0.6, zorder=5)
+            name = _EVENT_NAMES[e.kind.value]
+            ax.plot(e.position[0], e.position[1], m, color=c, ms=7, mec="k", mew=0.6, zorder=5,
+                    label=None if name in named else name)
+            named.add(name)
     return texts
+
+
+def _vehicle_marks(ax, flight, marks: int = 4) -> list:
+    # The vehicle at the times marked on the moving tracks: a reader pairs "t=7s" on the track with the
+    # vehicle's own "7s" and sees how far apart they were.
+    p = _flown(flight)
+    times = np.asarray(flight.times, float)
+    if len(p) < 2 or len(times) != len(p):
+        return []
+    notes = []
+    for tm in np.linspace(0.0, flight.flight_time_s, marks + 1)[1:-1]:
+        xy = np.array([np.interp(tm, times, p[:, k]) for k in (0, 1)])
+        ax.plot(*xy, "o", ms=3.5, color="white", mec=FLOWN["color"], mew=1.0, zorder=5, gid="anchor")
+        notes.append(ax.annotate(f"{tm:.0f}s", xy, xytext=(3, -3), textcoords="offset points", ha="left", va="top",
+                                 fontsize=FONT_SMALL - 1, color=FLOWN["color"], zorder=6))
+    return notes
 
 
 def _flown(flight) -> np.ndarray:
@@ -168,6 +205,8 @@ def plot_pieces(flight, path) -> None:
         mid = 0.5 * (lo + hi)
         ax.set_xlim(mid[0] - half, mid[0] + half)
         ax.set_ylim(mid[1] - half, mid[1] + half)
+        for ln in ax.get_lines():  # start and goal are drawn unclipped for the full map; not out of a zoom
+            ln.set_clip_on(True)
         ax.set_title(f"piece #{r.number} at t = {r.time_s:.2f} s ({r.trigger})\n{r.wall_time_s:.2f} s to plan",
                      fontsize=8)
     for ax in flat[len(pieces):]:
@@ -194,7 +233,8 @@ def plot_clearance(flight, path) -> None:
     ax.set_xlabel("time (s)")
     ax.set_ylabel("true clearance (m)")
     ax.set_title(f"{flight.scenario_name}: {flight.strategy} — {flight.status.value}", fontsize=FONT_TITLE)
-    legend(ax)
+    # Beside the axes: inside, "best" still covered the curve's minimum, the one value a reader looks for.
+    legend(ax, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     save(fig, path)
 
 

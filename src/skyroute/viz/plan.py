@@ -108,6 +108,8 @@ def plot_plan(plan, path, *, others=()) -> None:
                      fontsize=FONT_TITLE)
         for y, v in enumerate(vals):
             ax.text(v, y, f" {v:.3f}", va="center", fontsize=FONT_SMALL)
+        # Room for the value printed after the longest bar: it would cross the frame.
+        ax.set_xlim(0.0, 1.15 * max(max(vals), 1e-12))
     if has_history:
         draw_convergence(axes[0][2], {p.planner: [p] for p in (plan, *others) if len(p.history_best)})
     save(fig, path)

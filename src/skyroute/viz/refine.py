@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core import ground
-from ..core.geometry import arc_length
 from ..refine.verify import climb_angles_deg, turn_angles_deg
-from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend_below
+from .side import draw_side
+from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend, legend_below
 from .world import draw_route, draw_world, new_figure, save, spread_labels
 
 
@@ -15,8 +14,8 @@ def plot_trajectory(trajectory, plan=None, path=None):
     """Draw ``trajectory`` (a ``skyroute.refine.Trajectory``) and write it to ``path`` (PNG) if given.
 
     Panels: the world (top view) with the plan and the refined path; the heading change per waypoint
-    and, in 3D, the climb angle per segment against the vehicle's limits; in 3D, the altitude (AGL)
-    along the path with the altitude band. Returns the figure when ``path`` is None.
+    and, in 3D, the climb angle per segment against the vehicle's limits; in 3D, the side view (altitude
+    over the ground along the path, the altitude band, the shapes' sections; :func:`.side.draw_side`). Returns the figure when ``path`` is None.
     """
     plan = plan if plan is not None else trajectory.plan
     scenario = plan.problem.scenario
@@ -36,7 +35,7 @@ def plot_trajectory(trajectory, plan=None, path=None):
     veh = scenario.vehicle
     ax = axes[0][1]
     turns = turn_angles_deg(w)
-    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color=TRAJECTORY["color"], label="heading change")
+    ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color=TRAJECTORY["color"], lw=1.2, label="heading change")
     ax.axhline(veh.max_turn_deg, label=f"max_turn_deg {veh.max_turn_deg:g}", **LIMIT)
     if three_d:
         climb = climb_angles_deg(w)
@@ -47,31 +46,18 @@ def plot_trajectory(trajectory, plan=None, path=None):
         ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
     ax.set_xlabel("waypoint")
     ax.set_ylabel("angle (deg)")
-    ax.set_title("turn" + (" and climb" if three_d else "") + " against limits")
-    ax.legend(fontsize=7)
+    ax.set_title("turn" + (" and climb" if three_d else "") + " against limits", fontsize=FONT_TITLE)
+    legend(ax)
 
     if three_d:
+        # The side view's panel: absolute altitude over the ground at terrain resolution, the band's floor and
+        # ceiling, the sections of the shapes under the route; an AGL curve next to the ground's height (MSL)
+        # would read as a clearance it is not.
         ax = axes[0][2]
-        terrain = scenario.terrain
-        if terrain is not None:  # the ground at its own cells, not just under the waypoints
-            s_along, points, ground_h = ground.profile(terrain, w)
-        else:
-            s_along, points = arc_length(w), w
-        ax.plot(s_along, scenario.altitude_agl(points), "-", color="tab:blue", label="refined (AGL)")
-        if plan is not None and len(plan.waypoints):
-            pw = plan.waypoints
-            ps, pp = ground.profile(terrain, pw)[:2] if terrain is not None else (arc_length(pw), pw)
-            ax.plot(ps, scenario.altitude_agl(pp), "--", color="0.45", label="plan (AGL)")
-        band = veh.altitude
-        if band is not None:
-            ax.axhspan(band.min, band.max, color="tab:green", alpha=0.08, label="altitude band")
-            ax.axhline(band.cruise, color="tab:green", ls=":", label=f"cruise {band.cruise:g} m")
-        if terrain is not None:
-            ax.plot(s_along, ground_h, color="tab:brown", label="terrain height under the path")
-        ax.set_xlabel("distance along path (m)")
-        ax.set_ylabel("altitude (m)")
-        ax.set_title("altitude profile")
-        ax.legend(fontsize=7)
+        draw_side(ax, scenario, w, plan=plan.waypoints if plan is not None and len(plan.waypoints) else None,
+                  label="refined")
+        ax.set_title("side view (altitude over the ground)", fontsize=FONT_TITLE)
+        legend_below(ax, ncols=2)
     if path is None:
         return fig
     save(fig, path)

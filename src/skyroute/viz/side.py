@@ -88,8 +88,9 @@ def draw_side(ax, scenario, waypoints, *, plan=None, label: str = "trajectory") 
             z, inside = sec
             ax.contourf(s_fine, z, inside.astype(float), levels=[0.5, 1.5], colors=[colour], alpha=alpha, zorder=1)
             ax.plot([], [], "s", color=colour, alpha=alpha, label="obstacle section" if group == "obstacles" else "no-fly section")
+    # Flat ground at z = 0 draws nothing: no legend entry for it.
     ax.fill_between(prof.s, zlo, prof.ground, color=TERRAIN, alpha=0.85, lw=0, zorder=2,
-                    label="ground" + (" (terrain)" if scenario.terrain is not None else ""))
+                    label="ground (terrain)" if scenario.terrain is not None else None)
     band = scenario.vehicle.altitude
     if prof.floor is not None:
         ax.fill_between(prof.s, prof.floor, prof.ceiling, zorder=0.5, lw=0, label="altitude band", **BAND)
@@ -102,7 +103,8 @@ def draw_side(ax, scenario, waypoints, *, plan=None, label: str = "trajectory") 
     ax.plot(sw, w[:, 2], zorder=5, label=label, **TRAJECTORY)
     _climb_limit(ax, scenario, w, sw)
     ax.set_xlim(0.0, max(float(sw[-1]) if len(sw) else 1.0, 1e-9))
-    ax.set_ylim(zlo, scenario.zlim[1])
+    # A little headroom: a ceiling at the top of the world is drawn, not hidden under the frame.
+    ax.set_ylim(zlo, scenario.zlim[1] + 0.03 * (scenario.zlim[1] - zlo))
     ax.set_xlabel("horizontal distance along the path (m)")
     ax.set_ylabel("altitude z (m)")
     return prof
@@ -116,7 +118,8 @@ def _climb_limit(ax, scenario, w: np.ndarray, sw: np.ndarray) -> None:
     d = np.diff(w, axis=0)
     flat = np.maximum(np.linalg.norm(d[:, :2], axis=1), 1e-12)
     angle = np.degrees(np.arctan2(d[:, 2], flat))
-    over = (angle > veh.max_climb_deg + 1e-6) | (angle < -veh.max_dive_deg - 1e-6)
+    climb = veh.climb_limit_deg  # a climb-rate limit binds before max_climb_deg at speed
+    over = (angle > climb + 1e-6) | (angle < -veh.max_dive_deg - 1e-6)
     for k in np.flatnonzero(over):
         ax.plot(sw[k : k + 2], w[k : k + 2, 2], color=LIMIT["color"], lw=3.0, zorder=6,
                 label="beyond climb/dive limit" if k == np.flatnonzero(over)[0] else None)
@@ -124,9 +127,10 @@ def _climb_limit(ax, scenario, w: np.ndarray, sw: np.ndarray) -> None:
     run = 0.12 * float(sw[-1])
     if angle[k] > 0 and run > 0:
         x0, z0 = sw[k], w[k, 2]
-        slope = np.tan(np.radians(veh.max_climb_deg))
+        slope = np.tan(np.radians(climb))
+        what = (f"max climb {climb:g}°" if climb == veh.max_climb_deg else f"climb-rate limit {climb:.1f}°")
         ax.plot([x0, x0 + run], [z0, z0 + slope * run], color=LIMIT["color"], ls=":", lw=1.2, zorder=6,
-                label=f"max climb {veh.max_climb_deg:g}° (steepest {angle[k]:.1f}°)")
+                label=f"{what} (steepest {angle[k]:.1f}°)")
 
 
 def plot_side(scenario, waypoints, path=None, *, plan=None, title: str | None = None):

@@ -111,10 +111,12 @@ def draw_world(ax, scenario, *, labels: bool = True) -> list:
                 at = outline.mean(axis=0) if shape.type == "annulus" else label_point(outline)
                 if shape.type == "annulus":  # the hole is white: put the tag on the ring itself
                     at = np.asarray(shape.center) + [0.0, 0.5 * (shape.r_inner + shape.r_outer)]
-                texts.append(tag(ax, at[0], at[1], text, composite(colour, alpha)))
+                t = tag(ax, at[0], at[1], text, composite(colour, alpha))
+                t.footprint = (*outline.min(axis=0), *outline.max(axis=0))  # spread_labels: a tag too big goes above
+                texts.append(t)
     for th in scenario.threats:
         ax.add_patch(CirclePatch(th.position[:2], th.radius, fc=THREAT, alpha=0.22, ec=THREAT, ls="--", zorder=1.5))
-        ax.plot(*th.position[:2], marker="^", color=THREAT, ms=6, mec="k", mew=0.5, ls="none", zorder=3)
+        ax.plot(*th.position[:2], marker="^", color=THREAT, ms=6, mec="k", mew=0.5, ls="none", zorder=3, gid="anchor")
         if labels:
             texts.append(tag(ax, th.position[0], th.position[1] - 0.06 * th.radius, th.name or th.kind,
                              composite(THREAT, 0.22), va="top"))
@@ -141,53 +143,135 @@ def _cone_rings(ax, cone, colour) -> None:
         ax.add_patch(CirclePatch(b[:2], cone.radius * (1 - f), fill=False, ec="white", lw=0.6, alpha=0.7, zorder=2.1))
 
 
-def spread_labels(ax, texts, *, steps: int = 8) -> int:
-    """Move labels apart until no two overlap (display space); returns how many were moved.
+def _is_none_style(v) -> bool:
+    return v is None or str(v).lower() in ("none", "", " ")
 
-    Each label that overlaps one already placed is shifted up or down by its own height until it is
-    clear (up to ``steps`` tries each way).
+
+def drawn_points(ax, *, step: float = 2.0) -> np.ndarray:
+    """Display-space points (px, (n, 2)) along every visible line of ``ax`` and round every marker, so that a
+    label can be kept off the routes, tracks and start/goal markers. Lines with gid ``"anchor"`` are left out:
+    they mark the point their own label describes (a threat's position)."""
+    pts = [np.empty((0, 2))]
+    scale = ax.figure.dpi / 72.0
+    ring = np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 8, endpoint=False)),
+                            np.sin(np.linspace(0, 2 * np.pi, 8, endpoint=False))])
+    for ln in ax.get_lines():
+        if not ln.get_visible() or ln.get_gid() == "anchor":
+            continue
+        xy = np.asarray(ln.get_xydata(), float)
+        if xy.ndim != 2 or len(xy) == 0:
+            continue
+        d = ln.get_transform().transform(xy)
+        d = d[np.all(np.isfinite(d), axis=1)]
+        if len(d) == 0:
+            continue
+        if not _is_none_style(ln.get_linestyle()) and len(d) > 1:
+            seg = np.diff(d, axis=0)
+            n = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / step).astype(int))
+            for a, v, k in zip(d[:-1], seg, n, strict=True):
+                pts.append(a + np.linspace(0.0, 1.0, k + 1)[:, None] * v)
+        if not _is_none_style(ln.get_marker()):
+            r = 0.5 * ln.get_markersize() * scale
+            pts.append(d)
+            pts += [d + r * u for u in ring]
+    return np.vstack(pts)
+
+
+def _covers(box, points: np.ndarray) -> bool:
+    if len(points) == 0:
+        return False
+    x, y = points[:, 0], points[:, 1]
+    return bool(np.any((x > box.x0) & (x < box.x1) & (y > box.y0) & (y < box.y1)))
+
+
+def _offsets(w: float, h: float, steps: int) -> list[tuple[float, float]]:
+    # Shifts of a label (px) by whole heights up and down and half widths sideways, nearest first.
+    cand = {(i * 0.6 * w, j * h) for i in range(-steps, steps + 1) for j in range(-steps, steps + 1)}
+    cand.discard((0.0, 0.0))
+    return sorted(cand, key=lambda o: (np.hypot(o[0], o[1]), abs(o[0])))
+
+
+def spread_labels(ax, texts, *, steps: int = 8, avoid_lines: bool = True) -> int:
+    """Move labels until no two overlap and none covers a drawn line or marker (display space); returns
+    how many were moved.
+
+    A shape's tag that is larger than the shape goes above it (it would hide it). Each tag is then
+    shifted by whole heights and half widths, nearest first, to the first place inside the map that
+    is clear of the labels already placed and of every route, track and start/goal marker; failing
+    that, to the nearest place clear of labels only. Altitude tags (annotations at an offset from
+    their waypoint) move at most two steps, so they stay beside their point.
     """
-    if len(texts) < 2:
+    if not texts:
         return 0
     fig = ax.figure
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     from matplotlib.text import Annotation
 
-    # Annotations sit at an offset from their point: they stay, and the tags move around them.
-    placed: list = [t.get_window_extent(renderer).expanded(1.05, 1.1) for t in texts if isinstance(t, Annotation)]
-    moved = 0
-    inv = ax.transData.inverted()
+    lines = drawn_points(ax) if avoid_lines else np.empty((0, 2))
     frame = ax.get_window_extent(renderer)
-    for t in (t for t in texts if not isinstance(t, Annotation)):
+    inv = ax.transData.inverted()
+    to_points = 72.0 / fig.dpi
+    placed: list = []
+    moved = 0
+
+    def inside(b) -> bool:
+        return frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1
+
+    def shift(t, dx: float, dy: float) -> None:
+        if isinstance(t, Annotation):
+            ox, oy = t.xyann
+            t.xyann = (ox + dx * to_points, oy + dy * to_points)
+        else:
+            x0, y0 = ax.transData.transform(t.get_position())
+            t.set_position(inv.transform((x0 + dx, y0 + dy)))
+
+    # Altitude tags first: they belong to their waypoint, the shape tags have more room to move.
+    order = [t for t in texts if isinstance(t, Annotation)] + [t for t in texts if not isinstance(t, Annotation)]
+    for t in order:
+        note = isinstance(t, Annotation)
         box = t.get_window_extent(renderer).expanded(1.05, 1.1)
+        foot = getattr(t, "footprint", None)
+        if foot is not None:
+            (fx0, fy0), (fx1, fy1) = ax.transData.transform([foot[:2], foot[2:]])
+            if box.width > 0.95 * (fx1 - fx0) or box.height > 0.95 * (fy1 - fy0):
+                dx, dy = 0.5 * (fx0 + fx1) - 0.5 * (box.x0 + box.x1), fy1 + 2.0 - box.y0
+                shift(t, dx, dy)
+                box = box.translated(dx, dy)
+                moved += 1
         # A tag near the map's edge is pulled inside it first.
         dx = max(0.0, frame.x0 - box.x0) - max(0.0, box.x1 - frame.x1)
         dy = max(0.0, frame.y0 - box.y0) - max(0.0, box.y1 - frame.y1)
         if dx or dy:
-            x0, y0 = ax.transData.transform(t.get_position())
-            t.set_position(inv.transform((x0 + dx, y0 + dy)))
+            shift(t, dx, dy)
             box = box.translated(dx, dy)
-        if not any(box.overlaps(p) for p in placed):
+
+        near = None
+        if foot is not None:  # a shape's tag stays within two of its heights of the shape, or it names nothing
+            (fx0, fy0), (fx1, fy1) = ax.transData.transform([foot[:2], foot[2:]])
+            reach = 2.0 * box.height
+
+            def near(b, fx0=fx0, fy0=fy0, fx1=fx1, fy1=fy1, reach=reach) -> bool:
+                gx = max(0.0, fx0 - b.x1, b.x0 - fx1)
+                gy = max(0.0, fy0 - b.y1, b.y0 - fy1)
+                return gx <= reach and gy <= reach
+
+        def free(b, strict: bool) -> bool:
+            return (inside(b) and not any(b.overlaps(p) for p in placed)
+                    and not (strict and (_covers(b, lines) or (near is not None and not near(b)))))
+
+        if free(box, True):
             placed.append(box)
             continue
-        x0, y0 = ax.transData.transform(t.get_position())
-        best = None
-        for k in range(1, steps + 1):
-            for sign in (1, -1):
-                dy = sign * k * box.height
-                trial = box.translated(0, dy)
-                if not any(trial.overlaps(p) for p in placed):
-                    best = (dy, trial)
-                    break
-            if best:
-                break
+        cands = _offsets(box.width, box.height, 2 if note else steps)
+        best = next((o for o in cands if free(box.translated(*o), True)), None)
+        if best is None and not free(box, False):
+            best = next((o for o in cands if free(box.translated(*o), False)), None)
         if best is not None:
-            t.set_position(inv.transform((x0, y0 + best[0])))
-            placed.append(best[1])
+            shift(t, *best)
+            box = box.translated(*best)
             moved += 1
-        else:
-            placed.append(box)
+        placed.append(box)
     return moved
 
 
