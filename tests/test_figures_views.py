@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skyroute.core.geometry import arc_length
+from skyroute.core.polyline import arc_length
 from skyroute.io import load_scenario, scenario_from_dict
 from skyroute.viz.ground import along_path, ground_grid, ground_spacing
 from skyroute.viz.side import plot_side, side_profile

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from skyroute.core.scenario import Vehicle
+from skyroute.core.vehicle import Vehicle
 from skyroute.errors import ScenarioError
 from skyroute.export import Origin, export_file, to_kml, to_qgc_plan, to_waypoints
 from skyroute.geo import geodetic_waypoints

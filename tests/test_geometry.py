@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from skyroute.core.collision import SEGMENTS, CollisionWorld, tessellation_error, winding_numbers
+from skyroute.core.collision import CollisionWorld, winding_numbers
+from skyroute.core.distance import polygon_sdf, sdf_gradient, union_sdf
+from skyroute.core.fcl_shapes import SEGMENTS, tessellation_error
 from skyroute.core.geometry import (
     Annulus,
     Box,
@@ -17,9 +19,6 @@ from skyroute.core.geometry import (
     Ellipsoid,
     Prism,
     Sphere,
-    polygon_sdf,
-    sdf_gradient,
-    union_sdf,
 )
 from skyroute.core.meshio import icosphere, write_obj
 from skyroute.io import scenario_from_dict

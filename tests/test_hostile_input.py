@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from skyroute import limits
 from skyroute.cli import main
-from skyroute.core.collision import extrude_polygon
+from skyroute.core.fcl_shapes import extrude_polygon
 from skyroute.core.meshio import (
     ALLOW_OUTSIDE_ENV,
     exact_winding_numbers,

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 import skyroute
 from skyroute.core import ground
 from skyroute.core.collision import CollisionWorld
-from skyroute.core.scenario import Terrain
+from skyroute.core.terrain import Terrain
 from skyroute.io import scenario_from_dict
 from skyroute.refine.verify import verify
 

@@ -13,7 +13,7 @@ import pytest
 
 import skyroute
 from skyroute import ScenarioError
-from skyroute.core.scenario import GRAVITY
+from skyroute.core.vehicle import GRAVITY
 from skyroute.export import Origin, to_geojson
 from skyroute.io import scenario_from_dict
 from skyroute.refine.pipeline import timestamps

@@ -84,7 +84,7 @@ def _lift(waypoints: np.ndarray, altitude_m: float) -> np.ndarray:
 
 
 def _mission(waypoints, scenario, vehicle, altitude_m, end, tolerance_m, max_spacing_m):
-    from .core.scenario import Vehicle
+    from .core.vehicle import Vehicle
     from .geo.mission import build_mission
 
     flat = np.asarray(waypoints).ndim == 2 and np.asarray(waypoints).shape[1] == 2

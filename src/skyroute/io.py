@@ -10,7 +10,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from . import limits
-from .core.geometry import BASE_DIR
+from .core.fields import BASE_DIR
 from .core.scenario import Scenario
 from .core.validation import scenario_error
 from .errors import ScenarioError

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import ScenarioError
-from .geometry import dist_to
+from .distance import dist_to
 from .scenario import Scenario
 from .terms import TERMS, Weights
 

@@ -12,121 +12,26 @@ In 3D, planar shapes (circle-free: box with 2D corners, cylinder, prism, annulus
 
 from __future__ import annotations
 
-import math
-from contextvars import ContextVar
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal
 
 import numpy as np
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    PrivateAttr,
-    ValidationInfo,
-    field_validator,
-    model_validator,
-)
+from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
-from ..limits import COORD_MAX_M
-
-_INF = math.inf
-# Folder that relative file names (meshes, heightmaps) resolve against while a scenario is validated.
-# A context variable rather than pydantic's validation context, because Scenario's own __init__ (which
-# pydantic also calls from model_validate) cannot forward that context.
-BASE_DIR: ContextVar[str] = ContextVar("skyroute_base_dir", default=".")
-# Every coordinate and length is bounded by limits.COORD_MAX_M, so that sums, squares and products of a
-# few of them stay finite in float64 (bounds of 1e308 would overflow the first extent computed).
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False, ge=-COORD_MAX_M, le=COORD_MAX_M)]
-PositiveFloat = Annotated[float, Field(gt=0, le=COORD_MAX_M, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, le=COORD_MAX_M, allow_inf_nan=False)]
-
-
-class FrozenModel(BaseModel):
-    """Base of every file-format model: immutable, unknown keys rejected, compared by fields."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    def __eq__(self, other: object) -> bool:
-        # Equal when of the same type with equal fields. Private attributes hold data derived from the
-        # fields (a mesh or heightmap read from its file, caches) and numpy arrays, which would make
-        # pydantic's default comparison fail or raise.
-        if type(self) is not type(other):
-            return NotImplemented
-        return all(getattr(self, k) == getattr(other, k) for k in type(self).model_fields)
-
+from .distance import INF as _INF
+from .distance import dist_to, ellipsoid_sdf, extrude, polygon_self_intersects, segments_distance_2d
+from .distance import polygon_sdf as polygon_sdf
+from .distance import sdf_gradient as sdf_gradient
+from .distance import union_sdf as union_sdf
+from .fields import BASE_DIR as BASE_DIR
+from .fields import FiniteFloat as FiniteFloat
+from .fields import FrozenModel as FrozenModel
+from .fields import NonNegFloat as NonNegFloat
+from .fields import PositiveFloat as PositiveFloat
+from .polyline import arc_length as arc_length
+from .polyline import path_length as path_length
 
 _Model = FrozenModel  # this module's short name for it
-
-
-# --------------------------------------------------------------------------------------------
-# Building blocks: exact 2D distances and extrusion.
-
-
-def _segments_distance_2d(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance from points ``p`` (n, 2) to each segment ``a_k b_k`` (m, 2): returns (n, m)."""
-    ab = b - a
-    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    ap = p[:, None, :] - a[None, :, :]
-    t = np.clip(np.einsum("nmj,mj->nm", ap, ab) / denom, 0.0, 1.0)
-    d = ap - t[..., None] * ab[None]
-    return np.sqrt(np.einsum("nmj,nmj->nm", d, d))
-
-
-def polygon_sdf(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """Signed distance of 2D points (n, 2) to a simple polygon (m, 2), negative inside.
-
-    One vectorised pass per edge (polygons have few edges, clouds of points are large).
-    """
-    px, py = p[:, 0], p[:, 1]
-    best = np.full(len(p), np.inf)
-    inside = np.zeros(len(p), bool)
-    m = len(vertices)
-    for i in range(m):
-        ax, ay = vertices[i]
-        bx, by = vertices[(i + 1) % m]
-        ex, ey = bx - ax, by - ay
-        wx, wy = px - ax, py - ay
-        t = np.clip((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0, 1.0)
-        dx, dy = wx - t * ex, wy - t * ey
-        np.minimum(best, dx * dx + dy * dy, out=best)
-        # Crossing-number parity: a ray towards +x crosses the edge when the edge straddles the point's y.
-        straddle = (ay > py) != (by > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = ax + (py - ay) * ex / (by - ay)
-        inside ^= straddle & (px < x_cross)
-    dist = np.sqrt(best)
-    return np.where(inside, -dist, dist)
-
-
-def _extrude(d2: np.ndarray, z: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
-    """Exact SDF of a planar SDF ``d2`` extruded over ``[z_min, z_max]`` (either bound may be infinite)."""
-    dz = np.maximum(z_min - z, z - z_max)
-    outside = np.hypot(np.maximum(d2, 0.0), np.maximum(dz, 0.0))
-    return np.minimum(np.maximum(d2, dz), 0.0) + outside
-
-
-def dist_to(p: np.ndarray, c) -> np.ndarray:
-    """Row norms of ``p - c`` computed column by column (numpy's axis=1 reductions on (n, 2|3) arrays are
-    an order of magnitude slower than column arithmetic)."""
-    acc = None
-    for k in range(len(c)):
-        d = p[:, k] - c[k]
-        acc = d * d if acc is None else acc + d * d
-    return np.sqrt(acc)
-
-
-def arc_length(path) -> np.ndarray:
-    """Cumulative length (m) along a polyline (n, d): 0 at the first point, (n,)."""
-    p = np.asarray(path, float)
-    if len(p) < 2:
-        return np.zeros(len(p))
-    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]
-
-
-def path_length(path) -> float:
-    """Length (m) of a polyline (n, d); 0 for fewer than two points."""
-    return float(arc_length(path)[-1]) if len(path) > 1 else 0.0
 
 
 def _as_points(points, dim: int) -> np.ndarray:
@@ -267,7 +172,7 @@ class Cylinder(Shape):
     def sdf(self, points):
         p = _as_points(points, 3)
         d2 = dist_to(p, self.center) - self.radius
-        return _extrude(d2, p[:, 2], self.z_min, _INF if self.z_max is None else self.z_max)
+        return extrude(d2, p[:, 2], self.z_min, _INF if self.z_max is None else self.z_max)
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -297,9 +202,9 @@ class Cone(Shape):
         R, H = self.radius, self.height
         base_a, base_b = np.array([[0.0, 0.0]]), np.array([[R, 0.0]])
         slant_a, slant_b = np.array([[R, 0.0]]), np.array([[0.0, H]])
-        d_base = _segments_distance_2d(q, base_a, base_b)[:, 0]
-        d_slant = _segments_distance_2d(q, slant_a, slant_b)[:, 0]
-        d_axis = _segments_distance_2d(q, np.array([[0.0, 0.0]]), np.array([[0.0, H]]))[:, 0]
+        d_base = segments_distance_2d(q, base_a, base_b)[:, 0]
+        d_slant = segments_distance_2d(q, slant_a, slant_b)[:, 0]
+        d_axis = segments_distance_2d(q, np.array([[0.0, 0.0]]), np.array([[0.0, H]]))[:, 0]
         inside = (q[:, 1] >= 0) & (q[:, 1] <= H) & (rho <= R * (1.0 - q[:, 1] / H))
         d_in = np.minimum(d_base, d_slant)
         d_out = np.minimum(np.minimum(d_base, d_slant), d_axis)
@@ -329,74 +234,11 @@ class Ellipsoid(Shape):
 
     def sdf(self, points):
         p = _as_points(points, len(self.center))
-        return _ellipsoid_sdf(p - np.asarray(self.center), np.asarray(self.radii, dtype=float))
+        return ellipsoid_sdf(p - np.asarray(self.center), np.asarray(self.radii, dtype=float))
 
     def aabb(self, dim, zlim):
         c, r = np.asarray(self.center), np.asarray(self.radii)
         return c - r, c + r
-
-
-def _ellipsoid_sdf(x: np.ndarray, radii: np.ndarray, iterations: int = 90) -> np.ndarray:
-    """Exact distance to an axis-aligned ellipsoid centred at 0 (Eberly's method, vectorised).
-
-    The closest point is ``y_i = r_i^2 x_i / (r_i^2 - r_0^2 + u)`` for the root ``u > 0`` of
-    ``g(u) = sum (r_i x_i / (r_i^2 - r_0^2 + u))^2 - 1`` (``u = t + r_0^2`` in Eberly's notation, so
-    that ``u`` keeps full relative precision near the smallest-axis plane), bracketed by
-    ``[r_0 x_0, |r x|]``. ``g`` is convex and decreasing there, so Newton steps kept inside the bracket
-    (bisection when a step would leave it) converge in a handful of iterations where plain bisection
-    took 90. The degenerate case (``x`` inside, on the plane of the smallest axis, within the evolute)
-    has the closed form at ``u = 0``; it replaces the iteration's result there.
-    """
-    if np.all(radii == radii[0]):  # a ball
-        return np.linalg.norm(x, axis=1) - radii[0]
-    order = np.argsort(radii)
-    r = radii[order]
-    z = np.abs(x[:, order])
-    r0 = r[0]
-    inside = ((z / r) ** 2).sum(axis=1) <= 1.0
-    shift = r * r - r0 * r0  # r_i^2 - r_0^2 >= 0
-    lo = r0 * z[:, 0]
-    hi = np.maximum(np.sqrt(((r * z) ** 2).sum(axis=1)), lo)
-    u = 0.5 * (lo + hi)
-    act = np.arange(len(z))  # points still iterating
-    for _ in range(iterations):
-        za, ua, la, ha = z[act], u[act], lo[act], hi[act]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            den = shift + ua[:, None]
-            t2 = (r * za / den) ** 2
-            g = t2.sum(axis=1) - 1.0
-            newton = ua + g / (2.0 * (t2 / den).sum(axis=1))
-        pos = g > 0
-        la, ha = np.where(pos, ua, la), np.where(pos, ha, ua)
-        ok = np.isfinite(newton) & (newton > la) & (newton < ha)
-        nxt = np.where(ok, newton, 0.5 * (la + ha))
-        u[act], lo[act], hi[act] = nxt, la, ha
-        done = (np.abs(nxt - ua) <= 1e-14 * np.maximum(ua, 1e-300)) | (ha - la <= 1e-14 * np.maximum(ha, 1e-300))
-        act = act[~done]
-        if not len(act):
-            break
-    lo = hi = u
-    u = 0.5 * (lo + hi)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        y = r * r * z / (shift + u[:, None])
-    y = np.where(np.isfinite(y), y, 0.0)
-    dist = np.linalg.norm(y - z, axis=1)
-    # Degenerate branch: the point is inside with zero coordinates along every smallest axis (several
-    # axes may share the smallest radius). The closest points then form the set with
-    # y_k = r_k^2 z_k / (r_k^2 - r_0^2) on the other axes when that lies within the ellipsoid.
-    small = shift <= 1e-12 * r0 * r0
-    tiny = 1e-12 * max(r0, 1.0)
-    deg = inside & np.all(z[:, small] <= tiny, axis=1)
-    if np.any(deg):
-        big = ~small
-        with np.errstate(divide="ignore", invalid="ignore"):
-            yk = r[big] ** 2 * z[:, big] / shift[big]
-        s = 1.0 - ((yk / r[big]) ** 2).sum(axis=1)
-        ok = deg & (s >= 0)
-        if np.any(ok):
-            d_deg = np.sqrt(r0 * r0 * np.maximum(s, 0.0) + ((yk - z[:, big]) ** 2).sum(axis=1))
-            dist = np.where(ok, d_deg, dist)
-    return np.where(inside, -dist, dist)
 
 
 class Prism(Shape):
@@ -413,7 +255,7 @@ class Prism(Shape):
         area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
         if abs(area) < 1e-12:
             raise ValueError("vertices enclose no area (collinear or repeated points)")
-        if _polygon_self_intersects(v):
+        if polygon_self_intersects(v):
             raise ValueError("vertices must form a simple polygon (its edges cross each other)")
         if self.z_min is not None and self.z_max is not None and self.z_max <= self.z_min:
             raise ValueError(f"z_max ({self.z_max}) must be above z_min ({self.z_min})")
@@ -426,7 +268,7 @@ class Prism(Shape):
             return d2
         zlo = -_INF if self.z_min is None else self.z_min
         zhi = _INF if self.z_max is None else self.z_max
-        return _extrude(d2, p[:, 2], zlo, zhi)
+        return extrude(d2, p[:, 2], zlo, zhi)
 
     def aabb(self, dim, zlim):
         v = np.asarray(self.vertices, float)
@@ -436,25 +278,6 @@ class Prism(Shape):
         zlo = zlim[0] if self.z_min is None else self.z_min
         zhi = zlim[1] if self.z_max is None else self.z_max
         return np.r_[lo, zlo], np.r_[hi, zhi]
-
-
-def _polygon_self_intersects(v: np.ndarray) -> bool:
-    n = len(v)
-    a, b = v, np.roll(v, -1, axis=0)
-
-    def orient(p, q, r):
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    for i in range(n):
-        js = [j for j in range(n) if j != i and (j + 1) % n != i and (i + 1) % n != j]
-        if not js:
-            continue
-        c, d = a[js], b[js]
-        o1, o2 = orient(a[i], b[i], c), orient(a[i], b[i], d)
-        o3, o4 = orient(c, d, a[i]), orient(c, d, b[i])
-        if np.any((o1 * o2 < 0) & (o3 * o4 < 0)):
-            return True
-    return False
 
 
 class Annulus(Shape):
@@ -485,7 +308,7 @@ class Annulus(Shape):
             return d2
         zlo = -_INF if self.z_min is None else self.z_min
         zhi = _INF if self.z_max is None else self.z_max
-        return _extrude(d2, p[:, 2], zlo, zhi)
+        return extrude(d2, p[:, 2], zlo, zhi)
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -576,79 +399,6 @@ SHAPE_TYPES: dict[str, type[Shape]] = {
 AnyShape = Annotated[
     Circle | Sphere | Box | Cylinder | Cone | Ellipsoid | Prism | Annulus | Mesh, Field(discriminator="type")
 ]
-
-
-def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-_INF, _INF)) -> np.ndarray:
-    """Signed distance to the union of ``shapes`` (``+inf`` when there are none).
-
-    With ``cap``, values are exact below ``cap`` and only known to be >= ``cap`` above it: points
-    farther than ``cap`` from a shape's bounding box skip its exact distance, which is what makes
-    sampling long paths cheap in sparse worlds.
-    """
-    p = np.asarray(points, dtype=float)
-    out = np.full(len(p), _INF)
-    dim = p.shape[1] if p.ndim == 2 else len(p)
-    if cap is not None and p.ndim == 2 and len(shapes) >= _SWEEP_MIN_SHAPES and len(p) >= _SWEEP_MIN_POINTS:
-        return _union_sdf_sweep(shapes, p, cap, zlim, out)
-    for s in shapes:
-        if cap is None or s._cheap:
-            out = np.minimum(out, s.sdf(p))
-            continue
-        lo, hi = s.aabb(dim, zlim)
-        gap2 = np.zeros(len(p))
-        for k in range(dim):
-            g = np.maximum(0.0, np.maximum(lo[k] - p[:, k], p[:, k] - hi[k]))
-            gap2 += g * g
-        gap = np.sqrt(gap2)
-        near = gap < cap
-        if near.all():
-            out = np.minimum(out, s.sdf(p))
-        elif near.any():
-            d = np.maximum(gap, cap)
-            d[near] = s.sdf(p[near])
-            out = np.minimum(out, d)
-        else:
-            out = np.minimum(out, np.maximum(gap, cap))
-    return out
-
-
-_SWEEP_MIN_SHAPES, _SWEEP_MIN_POINTS = 8, 4096  # below these the plain per-shape sweep is faster
-
-
-def _union_sdf_sweep(shapes, p: np.ndarray, cap: float, zlim, out: np.ndarray) -> np.ndarray:
-    """``union_sdf`` with ``cap`` for many shapes: the points sorted by x once, each shape evaluates
-    only the slab of points within ``cap`` of its bounding box in x, then in the other axes, so the
-    cost grows with the points near shapes rather than with points times shapes. Values above
-    ``cap`` are returned as ``cap``: a shape left out may be nearer than the ones evaluated, but
-    never nearer than ``cap``."""
-    order = np.argsort(p[:, 0], kind="stable")
-    xs = p[order, 0]
-    for s in shapes:
-        lo, hi = s.aabb(p.shape[1], zlim)
-        i0, i1 = np.searchsorted(xs, [lo[0] - cap, hi[0] + cap])
-        if i0 == i1:
-            continue
-        idx = order[i0:i1]
-        keep = np.ones(idx.size, bool)
-        for k in range(1, p.shape[1]):
-            c = p[idx, k]
-            keep &= (c >= lo[k] - cap) & (c <= hi[k] + cap)
-        idx = idx[keep]
-        if idx.size:
-            out[idx] = np.minimum(out[idx], s.sdf(p[idx]))
-    return np.minimum(out, cap, out=out)
-
-
-def sdf_gradient(shapes, points: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """Central-difference gradient of the union SDF, (n, d); a unit vector away from the nearest surface."""
-    p = np.asarray(points, dtype=float)
-    n, d = p.shape
-    scale = h * max(1.0, float(np.abs(p).max(initial=1.0)))
-    stacked = np.concatenate([p + scale * e for e in np.eye(d)] + [p - scale * e for e in np.eye(d)])
-    vals = union_sdf(shapes, stacked).reshape(2 * d, n)
-    g = ((vals[:d] - vals[d:]) / (2 * scale)).T
-    norm = np.linalg.norm(g, axis=1, keepdims=True)
-    return np.where(norm > 0, g / np.maximum(norm, 1e-300), 0.0)
 
 
 def outline_xy(shape, segments: int = 96) -> np.ndarray:

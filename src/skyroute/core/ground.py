@@ -24,7 +24,7 @@ import weakref
 
 import numpy as np
 
-from .scenario import Terrain
+from .terrain import Terrain
 
 _SQRT3 = math.sqrt(3.0)
 _MAX_BISECTIONS = 40

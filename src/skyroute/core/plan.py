@@ -11,7 +11,7 @@ import numpy as np
 
 from ..encoding import to_jsonable
 from ..errors import SkyrouteError
-from .geometry import path_length
+from .polyline import path_length
 from .status import ResultStatus, SolverStats, honest
 
 if TYPE_CHECKING:

@@ -8,23 +8,25 @@ YAML with the same fields, see ``skyroute.io``), so a field path in an error mes
 from __future__ import annotations
 
 import math
-from contextvars import ContextVar
-from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field, PrivateAttr, ValidationError, ValidationInfo, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from ..errors import ScenarioError
 from ..limits import LENGTH_MIN_M
-from .geometry import BASE_DIR, AnyShape, FiniteFloat, NonNegFloat, PositiveFloat, Shape, union_sdf
-from .geometry import FrozenModel as _Model
+from .distance import union_sdf
+from .fields import FiniteFloat, NonNegFloat, PositiveFloat
+from .fields import FrozenModel as _Model
+from .geometry import AnyShape, Shape
+from .terrain import DEM_GRID as DEM_GRID
+from .terrain import Hill as Hill
+from .terrain import Terrain as Terrain
+from .vehicle import GRAVITY as GRAVITY
+from .vehicle import AltitudeBand as AltitudeBand
+from .vehicle import Vehicle as Vehicle
 
 Vec = tuple[FiniteFloat, ...]
-# The local heightmap (x, y, z) that skyroute.geo sampled from a `terrain.dem` GeoTIFF while a scenario
-# is validated (a DEM is resampled about the scenario's origin and bounds, which the Terrain table
-# alone does not know). A context variable for the reason given at geometry.BASE_DIR.
-DEM_GRID: ContextVar[tuple | None] = ContextVar("skyroute_dem_grid", default=None)
 
 
 class Bounds(_Model):
@@ -80,63 +82,6 @@ class Goal(_Model):
     velocity: Vec | None = Field(default=None, min_length=2, max_length=3)
 
 
-class AltitudeBand(_Model):
-    """Altitude limits (m, AGL over terrain, else above z = 0) and the cruise altitude."""
-
-    min: NonNegFloat = 0.0
-    max: PositiveFloat = 2000.0
-    cruise: NonNegFloat = 200.0
-
-    @model_validator(mode="after")
-    def _check(self):
-        if not self.min < self.max:
-            raise ValueError(f"min ({self.min}) must be below max ({self.max})")
-        if not self.min <= self.cruise <= self.max:
-            raise ValueError(f"cruise ({self.cruise}) must lie within [min, max] = [{self.min}, {self.max}]")
-        return self
-
-
-GRAVITY = 9.80665
-"""Standard gravity (m/s^2), for the coordinated-turn radius ``v^2 / (g tan(bank))``."""
-
-
-class Vehicle(_Model):
-    """Vehicle: ``kind`` (fixed_wing | multirotor, for export), collision ``radius`` (m), ``speed`` (m/s),
-    turn/climb/dive limits (deg), altitude band, range (m).
-
-    ``max_bank_deg`` (optional, in (0, 90)) and ``max_climb_rate`` (optional, m/s) are the flight
-    envelope behind the geometric limits: a coordinated turn at ``speed`` and bank ``phi`` has radius
-    ``speed^2 / (g tan(phi))``, and climbing at ``speed`` along angle ``gamma`` rises ``speed sin(gamma)``
-    m/s. :attr:`turn_radius_limit` and :attr:`climb_limit_deg` combine them with the geometric ones.
-    """
-
-    kind: Literal["fixed_wing", "multirotor"] = "fixed_wing"
-    radius: NonNegFloat = 0.0
-    speed: PositiveFloat = 35.0
-    max_turn_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 45.0
-    min_turn_radius: NonNegFloat = 0.0
-    max_climb_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
-    max_dive_deg: Annotated[float, Field(ge=0, le=90, allow_inf_nan=False)] = 45.0
-    max_bank_deg: Annotated[float, Field(gt=0, lt=90, allow_inf_nan=False)] | None = None
-    max_climb_rate: PositiveFloat | None = None
-    altitude: AltitudeBand | None = None
-    max_range: PositiveFloat | None = None
-
-    @property
-    def turn_radius_limit(self) -> float:
-        """Smallest admissible turn radius (m): ``max(min_turn_radius, speed^2 / (g tan(max_bank_deg)))``."""
-        if self.max_bank_deg is None:
-            return self.min_turn_radius
-        return max(self.min_turn_radius, self.speed**2 / (GRAVITY * math.tan(math.radians(self.max_bank_deg))))
-
-    @property
-    def climb_limit_deg(self) -> float:
-        """Steepest admissible climb (deg): ``max_climb_deg``, and ``asin(max_climb_rate / speed)`` with a rate limit."""
-        if self.max_climb_rate is None or self.max_climb_rate >= self.speed:
-            return self.max_climb_deg
-        return min(self.max_climb_deg, math.degrees(math.asin(self.max_climb_rate / self.speed)))
-
-
 class Threat(_Model):
     """A threat: ``kind`` radar | jammer | sam | gun, ``position`` (m), ``radius`` of effect (m), ``intensity``."""
 
@@ -148,107 +93,6 @@ class Threat(_Model):
 
     def label(self, index: int | None = None) -> str:
         return f"{self.kind} '{self.name}'" if self.name else f"{self.kind} #{index}"
-
-
-class Hill(_Model):
-    """A Gaussian hill: ``center`` [x, y] (m), ``height`` (m), ``sigma`` (m)."""
-
-    center: tuple[FiniteFloat, FiniteFloat]
-    height: FiniteFloat
-    sigma: PositiveFloat
-
-
-def _checked_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The heightmap with both axes ascending; a ScenarioError naming ``file`` when it is malformed."""
-    if x.ndim != 1 or y.ndim != 1 or len(x) < 2 or len(y) < 2:
-        raise ScenarioError("heightmap x and y must be 1-D arrays of at least 2 coordinates", field="file")
-    for name, axis in (("x", x), ("y", y)):
-        if not np.all(np.isfinite(axis)):
-            raise ScenarioError(f"heightmap {name} contains NaN or inf; give finite coordinates", field="file")
-        step = np.diff(axis)
-        if not (np.all(step > 0) or np.all(step < 0)):
-            raise ScenarioError(f"heightmap {name} is not strictly monotonic; sort it (and z with it)", field="file")
-    if z.shape != (len(y), len(x)):
-        raise ScenarioError(f"heightmap z has shape {z.shape}, expected (len(y), len(x)) = {(len(y), len(x))}", field="file")
-    if not np.all(np.isfinite(z)):
-        bad = np.argwhere(~np.isfinite(z))[0]
-        raise ScenarioError(f"heightmap z has NaN or inf (first at row {bad[0]}, column {bad[1]}); fill the gaps", field="file")
-    if x[1] < x[0]:
-        x, z = x[::-1], z[:, ::-1]
-    if y[1] < y[0]:
-        y, z = y[::-1], z[::-1, :]
-    return np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(z)
-
-
-class Terrain(_Model):
-    """Ground height (m): a heightmap ``file`` (.npz with arrays x, y, z[len(y), len(x)]), a GeoTIFF
-    ``dem`` (needs an [origin]; sampled every ``dem_spacing`` m, default its own pixel size) or ``hills``.
-
-    The heightmap is bilinear in each cell (and extended linearly beyond its edges), which is what every
-    consumer evaluates: :meth:`height`, the exact segment checks of :mod:`skyroute.core.ground`, and the
-    refinement NLP's interpolant. Strictly decreasing axes are flipped on load.
-    """
-
-    file: str | None = None
-    dem: str | None = None
-    dem_spacing: PositiveFloat | None = None
-    hills: tuple[Hill, ...] = ()
-    base: FiniteFloat = 0.0
-    _grid: tuple | None = PrivateAttr(default=None)  # (x, y, z) of the heightmap file
-
-    @model_validator(mode="after")
-    def _load(self, info: ValidationInfo):
-        if self.file is None and self.dem is None and not self.hills:
-            raise ValueError("give either a heightmap `file`, a GeoTIFF `dem` or a list of `hills`")
-        if self.file is not None and self.dem is not None:
-            raise ValueError("give a heightmap `file` or a GeoTIFF `dem`, not both")
-        if self.dem is not None:
-            grid = DEM_GRID.get()
-            if grid is None:
-                raise ValueError("a `dem` is read by skyroute.load_scenario / scenario_from_dict, about an [origin]")
-            self._grid = _checked_grid(*(np.asarray(a, float) for a in grid))
-        if self.file is not None:
-            base = Path((info.context or {}).get("base_dir") or BASE_DIR.get())
-            path = Path(self.file) if Path(self.file).is_absolute() else base / self.file
-            if not path.is_file():
-                raise ValueError(f"heightmap {self.file!r} not found (paths are relative to the scenario file)")
-            with np.load(path, allow_pickle=False) as data:
-                try:
-                    x, y, z = (np.asarray(data[k], float) for k in ("x", "y", "z"))
-                except KeyError:
-                    raise ValueError("heightmap .npz needs arrays 'x', 'y' and 'z'") from None
-            self._grid = _checked_grid(x, y, z)
-        return self
-
-    @property
-    def grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The heightmap ``(x (nx,), y (ny,), z (ny, nx))`` in metres, or None for analytic hills only."""
-        return self._grid
-
-    def height(self, xy: np.ndarray) -> np.ndarray:
-        """Ground height (m) at points ``xy`` (n, >=2)."""
-        xy = np.asarray(xy, float).reshape(-1, np.asarray(xy).shape[-1])[:, :2]
-        h = np.full(len(xy), self.base)
-        grid = getattr(self, "_grid", None)
-        if grid is not None:
-            from scipy.interpolate import RegularGridInterpolator
-
-            x, y, z = grid
-            interp = RegularGridInterpolator((y, x), z, bounds_error=False, fill_value=None)
-            h = h + interp(xy[:, ::-1])
-        for hill in self.hills:
-            r2 = np.sum((xy - np.asarray(hill.center)) ** 2, axis=1)
-            h = h + hill.height * np.exp(-0.5 * r2 / hill.sigma**2)
-        return h
-
-    def sdf(self, points: np.ndarray) -> np.ndarray:
-        """First-order signed distance to the ground (m): vertical gap scaled by the slope."""
-        p = np.asarray(points, float)
-        h = self.height(p)
-        eps = 1e-3
-        hx = (self.height(p[:, :2] + [eps, 0]) - self.height(p[:, :2] - [eps, 0])) / (2 * eps)
-        hy = (self.height(p[:, :2] + [0, eps]) - self.height(p[:, :2] - [0, eps])) / (2 * eps)
-        return (p[:, 2] - h) / np.sqrt(1.0 + hx**2 + hy**2)
 
 
 class Origin(_Model):

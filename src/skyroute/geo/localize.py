@@ -91,7 +91,7 @@ def _ground(data: dict):
         return None
     from pydantic import ValidationError
 
-    from ..core.scenario import Terrain
+    from ..core.terrain import Terrain
 
     try:
         terrain = Terrain.model_validate(t)
@@ -118,7 +118,7 @@ def localize(data: dict, *, base_dir: Path | str = ".") -> tuple[dict, tuple | N
         # AGL altitudes need the terrain, which is sampled over the horizontal box: two passes.
         bounds["min"], bounds["max"] = loc.box(box, "bounds.geodetic", False, inner=True)
     grid = _dem(data, loc, base)
-    from ..core.scenario import DEM_GRID
+    from ..core.terrain import DEM_GRID
 
     token = DEM_GRID.set(grid)
     try:
@@ -197,7 +197,7 @@ def localized(data: Any, *, base_dir: Path | str = "."):
     if grid is None:
         yield data
         return
-    from ..core.scenario import DEM_GRID
+    from ..core.terrain import DEM_GRID
 
     token = DEM_GRID.set(grid)
     try:

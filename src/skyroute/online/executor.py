@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.geometry import arc_length
 from ..core.local import PotentialFieldBug2, Sensor, jsonable_params
 from ..core.plan import Termination
+from ..core.polyline import arc_length
 from ..core.problem import judging_cost
 from ..core.scenario import Scenario
 from ..core.status import honest

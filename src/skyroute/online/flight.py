@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.geometry import path_length
 from ..core.plan import Plan
+from ..core.polyline import path_length
 from ..core.status import ResultStatus, SolverStats
 from ..encoding import to_jsonable
 

@@ -34,11 +34,11 @@ import numpy as np
 
 from ..core.collision import CollisionWorld
 from ..core.cost import CostModel, Normalizer
-from ..core.geometry import arc_length, path_length
 from ..core.lattice import default_resolution
 from ..core.local import Bug2, PotentialField, PotentialFieldBug2, simulate
 from ..core.plan import Termination
 from ..core.planners import REGISTRY, make_planner
+from ..core.polyline import arc_length, path_length
 from ..core.problem import Problem
 from ..core.scenario import Bounds, Goal, Scenario, Start
 from ..core.terms import TERMS

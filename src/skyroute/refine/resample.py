@@ -184,7 +184,7 @@ def resample(path: np.ndarray, n: int, *, min_spacing: float = 0.0) -> np.ndarra
 
 def resample_uniform(path: np.ndarray, n: int) -> np.ndarray:
     """``n`` waypoints evenly spaced in arc length along a polyline (m); corners between them are cut."""
-    from ..core.geometry import arc_length
+    from ..core.polyline import arc_length
 
     p = _dedupe(np.asarray(path, float))
     s = arc_length(p)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.geometry import path_length
+from ..core.polyline import path_length
 from ..core.terms import TERMS
 from ..errors import ScenarioError
 from .results import USABLE_STATUSES, decode_path, resample_path

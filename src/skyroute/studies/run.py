@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.geometry import path_length
 from ..core.plan import Termination
 from ..core.planners import make_planner
+from ..core.polyline import path_length
 from ..core.problem import Problem
 from ..core.terms import TERMS, Weights
 from ..errors import ScenarioError

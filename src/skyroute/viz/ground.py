@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.geometry import arc_length
+from ..core.polyline import arc_length
 
 
 def ground_spacing(terrain, extent: float) -> float:

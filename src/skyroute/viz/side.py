@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.geometry import arc_length
+from ..core.polyline import arc_length
 from .ground import along_path
 from .style import (
     BAND,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.collision import circle_polygon, extrude_polygon
+from ..core.fcl_shapes import circle_polygon, extrude_polygon
 from .ground import ground_grid
 from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, THREAT, TRACK, TRAJECTORY
 

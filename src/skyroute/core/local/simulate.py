@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import path_length
 from ..plan import Status, Termination
+from ..polyline import path_length
 from ..scenario import Scenario
 from ..status import SolverStats, honest
 from ._params import jsonable_params

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import sdf_gradient
+from ..distance import sdf_gradient
 from ..problem import Problem
 from ._colony import COLONY_PARAMS, PAPER_DEFAULTS, ColonyPlanner
 from .base import Param, register

@@ -8,8 +8,8 @@ import numpy as np
 
 from ..plan import Plan, Status, Termination
 from ..problem import Problem
-from .colony_model import ColonyGraph
 from .base import Param, Planner, register
+from .colony_model import ColonyGraph
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost transitions as edges
 
