@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from .core.terms import TERMS as TERMS
+from .core.terms import CostBreakdown as CostBreakdown
+from .core.terms import Normalizer as Normalizer
 from .core.terms import Weights as Weights
 from .errors import (
     BackendUnavailableError as BackendUnavailableError,
@@ -29,9 +31,7 @@ from .api import plan as plan
 from .api import planners as planners
 from .api import run_study as run_study
 from .api import simulate as simulate
-from .core.cost import CostBreakdown as CostBreakdown
 from .core.cost import CostModel as CostModel
-from .core.cost import Normalizer as Normalizer
 from .core.plan import Plan as Plan
 from .core.plan import Status as Status
 from .core.plan import Termination as Termination

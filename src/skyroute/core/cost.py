@@ -44,6 +44,8 @@ from ..errors import ScenarioError
 from .distance import dist_to
 from .scenario import Scenario
 from .terms import TERMS, Weights
+from .terms import CostBreakdown as CostBreakdown
+from .terms import Normalizer as Normalizer
 
 VIOLATIONS: tuple[str, ...] = ("collision", "no_fly", "turn", "climb", "altitude", "attack")
 """Violation keys: penetration depths as a fraction of the influence distance; angle excesses in rad
@@ -54,68 +56,6 @@ PENALTY_WEIGHT = 100.0
 """Default K: a violation of 0.01 (e.g. 0.6 deg of excess turn) outweighs the whole normalised cost (<= 1)."""
 
 _THREAT_EPS = 1e-3  # floor on threat distances (m): keeps R/d finite on top of a threat
-
-
-@dataclass(frozen=True)
-class Normalizer:
-    """Upper ends of the linear normalisations (lower ends: d_sg for length, 0 otherwise)."""
-
-    d_sg: float
-    length_max: float
-    turn_max: float = 2 * math.pi
-    altitude_max: float = 1.0
-    threat_max: float = 1.0
-    obstacle_max: float = 1.0
-    no_fly_max: float = 1.0
-    attack_full_deg: float = 90.0
-
-    @classmethod
-    def for_scenario(cls, scenario: Scenario) -> Normalizer:
-        """DESIGN.md's defaults: L_max = max_range or 3 d_sg; others scaled by d_sg."""
-        d = max(scenario.straight_distance, 1e-9)
-        band = scenario.vehicle.altitude
-        alt_span = (band.max - band.cruise) if band is not None else 1.0
-        imax = max((t.intensity for t in scenario.threats), default=1.0)
-        lmax = scenario.vehicle.max_range if scenario.vehicle.max_range is not None else 3.0 * d
-        lmax = max(lmax, d * (1.0 + 1e-9))
-        return cls(d_sg=d, length_max=lmax, altitude_max=d * max(alt_span, 1e-9), threat_max=d * imax, obstacle_max=d, no_fly_max=d)
-
-    def scales(self) -> np.ndarray:
-        """Divisor of each term's (offset) raw value, in TERMS order (attack handled by its trapezoid)."""
-        return np.array([self.length_max - self.d_sg, self.turn_max, self.altitude_max, self.threat_max,
-                         self.obstacle_max, self.no_fly_max, 1.0])
-
-
-@dataclass(frozen=True)
-class CostBreakdown:
-    """Per-term evaluation of one path: ``raw``, ``normalized``, ``weighted`` (TERMS-keyed), ``violations``, ``total``."""
-
-    raw: dict[str, float]
-    normalized: dict[str, float]
-    weighted: dict[str, float]
-    violations: dict[str, float]
-    total: float
-    penalty: float
-    saturated: tuple[str, ...] = ()
-
-    @property
-    def objective(self) -> float:
-        """What discrete planners minimise: ``total + penalty``."""
-        return self.total + self.penalty
-
-    @property
-    def feasible(self) -> bool:
-        return all(v <= 1e-9 for v in self.violations.values())
-
-    def to_dict(self) -> dict:
-        return {
-            "total": self.total,
-            "penalty": self.penalty,
-            "objective": self.objective,
-            "terms": {t: {"raw": self.raw[t], "normalized": self.normalized[t], "weight": (self.weighted[t] / self.normalized[t]) if self.normalized[t] else None, "weighted": self.weighted[t]} for t in TERMS},
-            "violations": dict(self.violations),
-            "saturated": list(self.saturated),
-        }
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,7 +15,7 @@ from .polyline import path_length
 from .status import ResultStatus, SolverStats, honest
 
 if TYPE_CHECKING:
-    from .cost import CostBreakdown
+    from .terms import CostBreakdown
 
 
 class Status(ResultStatus):

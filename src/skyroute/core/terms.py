@@ -1,4 +1,4 @@
-"""The seven cost terms and their weights.
+"""The seven cost terms, their weights, their normalisation and one path's per-term breakdown.
 
 The order ``length, turn, altitude, threat, obstacle, no_fly, attack`` is used everywhere (arrays,
 tables, files), so a weight vector and a term vector always line up.
@@ -8,10 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import ScenarioError
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 TERMS: tuple[str, ...] = ("length", "turn", "altitude", "threat", "obstacle", "no_fly", "attack")
 
@@ -91,3 +95,65 @@ PAPER_DEFAULT: dict[str, float] = {
     "no_fly": 0.2031364481,
     "attack": 0.0517823805,
 }
+
+
+@dataclass(frozen=True)
+class Normalizer:
+    """Upper ends of the linear normalisations (lower ends: d_sg for length, 0 otherwise)."""
+
+    d_sg: float
+    length_max: float
+    turn_max: float = 2 * math.pi
+    altitude_max: float = 1.0
+    threat_max: float = 1.0
+    obstacle_max: float = 1.0
+    no_fly_max: float = 1.0
+    attack_full_deg: float = 90.0
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> Normalizer:
+        """DESIGN.md's defaults: L_max = max_range or 3 d_sg; others scaled by d_sg."""
+        d = max(scenario.straight_distance, 1e-9)
+        band = scenario.vehicle.altitude
+        alt_span = (band.max - band.cruise) if band is not None else 1.0
+        imax = max((t.intensity for t in scenario.threats), default=1.0)
+        lmax = scenario.vehicle.max_range if scenario.vehicle.max_range is not None else 3.0 * d
+        lmax = max(lmax, d * (1.0 + 1e-9))
+        return cls(d_sg=d, length_max=lmax, altitude_max=d * max(alt_span, 1e-9), threat_max=d * imax, obstacle_max=d, no_fly_max=d)
+
+    def scales(self) -> np.ndarray:
+        """Divisor of each term's (offset) raw value, in TERMS order (attack handled by its trapezoid)."""
+        return np.array([self.length_max - self.d_sg, self.turn_max, self.altitude_max, self.threat_max,
+                         self.obstacle_max, self.no_fly_max, 1.0])
+
+
+@dataclass(frozen=True)
+class CostBreakdown:
+    """Per-term evaluation of one path: ``raw``, ``normalized``, ``weighted`` (TERMS-keyed), ``violations``, ``total``."""
+
+    raw: dict[str, float]
+    normalized: dict[str, float]
+    weighted: dict[str, float]
+    violations: dict[str, float]
+    total: float
+    penalty: float
+    saturated: tuple[str, ...] = ()
+
+    @property
+    def objective(self) -> float:
+        """What discrete planners minimise: ``total + penalty``."""
+        return self.total + self.penalty
+
+    @property
+    def feasible(self) -> bool:
+        return all(v <= 1e-9 for v in self.violations.values())
+
+    def to_dict(self) -> dict:
+        return {
+            "total": self.total,
+            "penalty": self.penalty,
+            "objective": self.objective,
+            "terms": {t: {"raw": self.raw[t], "normalized": self.normalized[t], "weight": (self.weighted[t] / self.normalized[t]) if self.normalized[t] else None, "weighted": self.weighted[t]} for t in TERMS},
+            "violations": dict(self.violations),
+            "saturated": list(self.saturated),
+        }
