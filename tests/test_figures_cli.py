@@ -18,7 +18,8 @@ from skyroute.cli_tools import (
     repair_snippet,
     write_repaired,
 )
-from skyroute.weights.judgments import load_judgments, weights_from_file
+from skyroute.weights.judgment_file import load_judgments
+from skyroute.weights.judgments import weights_from_file
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 BAD = EXAMPLES / "judgments_inconsistent.toml"

@@ -38,8 +38,9 @@ from skyroute.studies import (
     stepped_judgments,
     tornado_data,
 )
-from skyroute.weights.ahp import SAATY_SCALE, solve_ahp
-from skyroute.weights.judgments import load_judgments
+from skyroute.weights.judgment_file import load_judgments
+from skyroute.weights.matrix import SAATY_SCALE
+from skyroute.weights.priorities import solve_ahp
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_2D = str(EXAMPLES / "paper_2d.toml")

@@ -151,7 +151,7 @@ def write_repaired(source: Path, report, out: Path | None = None) -> Path:
     """
     import tomli_w
 
-    from .weights.judgments import load_judgments
+    from .weights.judgment_file import load_judgments
 
     js = load_judgments(source)
     changes: dict[str | None, list] = {}

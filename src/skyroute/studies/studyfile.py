@@ -114,7 +114,8 @@ def parse_study(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def _variants_from(table: Any, base_dir: Path, src: str) -> tuple[Variant, ...]:
-    from ..weights.judgments import load_judgments, weights_from_file
+    from ..weights.judgment_file import load_judgments
+    from ..weights.judgments import weights_from_file
 
     if not isinstance(table, dict):
         raise ScenarioError("must be a table", field="weights", source=src)

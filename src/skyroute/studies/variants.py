@@ -16,11 +16,11 @@ import numpy as np
 from ..checks import integer, number
 from ..core.terms import TERMS, Weights
 from ..errors import ScenarioError
-from ..weights.ahp import SAATY_SCALE, JudgmentMatrix, solve_ahp
+from ..weights.matrix import SAATY_SCALE, JudgmentMatrix, scale_index
+from ..weights.priorities import solve_ahp
 
 log = logging.getLogger(__name__)
 
-_LOG_SCALE = np.log(SAATY_SCALE)
 _SAATY_MIN, _SAATY_MAX = SAATY_SCALE[0], SAATY_SCALE[-1]
 # Samples a generator may draw: each becomes runs, so more is a typo rather than a study.
 MAX_VARIANTS = 100_000
@@ -120,7 +120,7 @@ def stepped_judgments(matrix: JudgmentMatrix, steps: Iterable[int] = (1,)) -> li
     out = []
     for i, j in zip(*np.triu_indices(matrix.n, 1), strict=True):
         a = float(matrix.values[i, j])
-        idx = int(np.argmin(np.abs(_LOG_SCALE - math.log(a))))
+        idx = scale_index(a)
         for k in sorted(set(steps)):
             for sign in (-1, 1):
                 value = SAATY_SCALE[min(max(idx + sign * k, 0), len(SAATY_SCALE) - 1)]

@@ -2,27 +2,27 @@
 
 from __future__ import annotations
 
-from .ahp import RANDOM_INDEX as RANDOM_INDEX
-from .ahp import SAATY_SCALE as SAATY_SCALE
-from .ahp import AHPResult as AHPResult
-from .ahp import GroupPriorities as GroupPriorities
-from .ahp import InconsistentJudgmentsWarning as InconsistentJudgmentsWarning
-from .ahp import JudgmentChange as JudgmentChange
-from .ahp import JudgmentMatrix as JudgmentMatrix
-from .ahp import JudgmentResidual as JudgmentResidual
-from .ahp import JudgmentScaleWarning as JudgmentScaleWarning
-from .ahp import Repair as Repair
-from .ahp import aggregate_judgments as aggregate_judgments
-from .ahp import aggregate_priorities as aggregate_priorities
-from .ahp import solve_ahp as solve_ahp
-from .ahp import suggest_repair as suggest_repair
-from .judgments import ExpertJudgments as ExpertJudgments
+from .aggregate import GroupPriorities as GroupPriorities
+from .aggregate import aggregate_judgments as aggregate_judgments
+from .aggregate import aggregate_priorities as aggregate_priorities
+from .judgment_file import ExpertJudgments as ExpertJudgments
+from .judgment_file import JudgmentSet as JudgmentSet
+from .judgment_file import load_judgments as load_judgments
 from .judgments import ExpertReport as ExpertReport
-from .judgments import JudgmentSet as JudgmentSet
 from .judgments import RepairedJudgment as RepairedJudgment
 from .judgments import WeightsReport as WeightsReport
-from .judgments import load_judgments as load_judgments
 from .judgments import weights_from_file as weights_from_file
+from .matrix import RANDOM_INDEX as RANDOM_INDEX
+from .matrix import SAATY_SCALE as SAATY_SCALE
+from .matrix import JudgmentChange as JudgmentChange
+from .matrix import JudgmentMatrix as JudgmentMatrix
+from .matrix import JudgmentResidual as JudgmentResidual
+from .matrix import JudgmentScaleWarning as JudgmentScaleWarning
+from .priorities import AHPResult as AHPResult
+from .priorities import InconsistentJudgmentsWarning as InconsistentJudgmentsWarning
+from .priorities import solve_ahp as solve_ahp
+from .repair import Repair as Repair
+from .repair import suggest_repair as suggest_repair
 
 __all__ = [
     "RANDOM_INDEX",
