@@ -15,12 +15,12 @@ import pytest
 from skyroute.core.collision import CollisionWorld
 from skyroute.core.local import PotentialField, Sensor
 from skyroute.core.plan import Termination
+from skyroute.core.polyline import turn_angles_deg, turn_between
 from skyroute.errors import ScenarioError
 from skyroute.io import load_scenario, scenario_from_dict
 from skyroute.online import FlightEventKind, FlightStatus, fly
-from skyroute.online.follow import Polyline, pursue, turn_between
+from skyroute.online.follow import Polyline, pursue
 from skyroute.online.knowledge import derive
-from skyroute.refine.verify import turn_angles_deg
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 RES = 1.0  # global lattice spacing (m): coarse, the worlds are 60 x 30 m

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from .distance import dist_to
+from .polyline import angle_between, climb_angles, course_deg, course_deg_of, dedupe
 from .scenario import Scenario
 from .terms import TERMS, Weights
 from .terms import CostBreakdown as CostBreakdown
@@ -209,7 +210,7 @@ class CostModel:
         """Flight-path angle beyond the climb (``climb_limit_deg``: climb rate included) or dive limit (rad)
         of each 3D segment vector, (m,)."""
         v = self.scenario.vehicle
-        gamma = np.arctan2(seg[:, 2], dist_to(seg[:, :2], (0.0, 0.0)))
+        gamma = climb_angles(seg)
         return np.maximum(0.0, gamma - np.radians(v.climb_limit_deg)) + np.maximum(0.0, -gamma - np.radians(v.max_dive_deg))
 
     def point_violations(self, pts: np.ndarray) -> np.ndarray:
@@ -236,11 +237,11 @@ class CostModel:
 
     def turn_angles(self, path: np.ndarray) -> np.ndarray:
         """Horizontal heading change (rad) at each interior node; 0 where a segment has no horizontal extent."""
-        p = _dedupe(path)
+        p = dedupe(path)
         if len(p) < 3:
             return np.zeros(0)
         h = np.diff(p[:, :2], axis=0)
-        return _angle_between(h[:-1], h[1:])
+        return angle_between(h[:-1], h[1:])
 
     def final_course(self, path: np.ndarray) -> float | None:
         """Course (deg clockwise from north) of the last segment with horizontal extent, None if there is none."""
@@ -249,8 +250,7 @@ class CostModel:
         nz = np.flatnonzero(np.linalg.norm(h, axis=1) > 1e-12)
         if nz.size == 0:
             return None
-        dx, dy = h[nz[-1]]
-        return math.degrees(math.atan2(dx, dy)) % 360.0
+        return course_deg_of(h[nz[-1]])
 
     def attack_terms(self, course_deg: float | None) -> tuple[float, float, float]:
         """(raw deviation rad, normalised trapezoid, violation rad beyond tolerance) of a final course."""
@@ -356,7 +356,7 @@ class CostModel:
         keep = dist_to(seg, np.zeros(seg.shape[1])) > 1e-12
         h, own = seg[keep][:, :2], owner[keep]
         pair = own[:-1] == own[1:]
-        theta = _angle_between(h[:-1][pair], h[1:][pair])
+        theta = angle_between(h[:-1][pair], h[1:][pair])
         if theta.size:
             np.add.at(raw[:, 1], own[:-1][pair], theta)
             np.add.at(viol[:, 2], own[:-1][pair], self.turn_violation(theta))
@@ -366,28 +366,8 @@ class CostModel:
             last = np.full(B, -1)
             last[own[horiz]] = horiz  # fancy assignment keeps the last write: each path's last horizontal segment
             ok = last >= 0
-            course[ok] = np.degrees(np.arctan2(h[last[ok], 0], h[last[ok], 1])) % 360.0
+            course[ok] = course_deg(h[last[ok]])
             for i in range(B):
                 dev, norm, exc = self.attack_terms(None if np.isnan(course[i]) else float(course[i]))
                 raw[i, 6], att[i], viol[i, 5] = dev, norm, exc
         return raw, att, viol
-
-
-def _dedupe(path) -> np.ndarray:
-    """Drop consecutive repeated waypoints (zero-length segments carry no heading)."""
-    p = np.asarray(path, float)
-    if len(p) < 2:
-        return p
-    keep = np.r_[True, np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-12]
-    return p[keep]
-
-
-def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Unsigned angle (rad) between rows of u and v; 0 where either is (near) zero."""
-    nu = dist_to(u, (0.0, 0.0))
-    nv = dist_to(v, (0.0, 0.0))
-    ok = (nu > 1e-12) & (nv > 1e-12)
-    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    dot = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
-    ang = np.abs(np.arctan2(cross, dot))
-    return np.where(ok, ang, 0.0)

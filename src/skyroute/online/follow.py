@@ -17,6 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.polyline import course_of as course_of
+from ..core.polyline import direction_of, wrap_angle
+from ..core.polyline import turn_between as turn_between
+
 
 @dataclass(frozen=True)
 class Polyline:
@@ -72,26 +76,6 @@ class Polyline:
         """The point at ``s`` followed by the vertices beyond it: the polyline's remainder from ``s``."""
         rest = self.points[self.arc > s + 1e-9]
         return np.vstack([self.at(s)[None, :], rest])
-
-
-def course_of(u: np.ndarray) -> float:
-    """Course (rad, clockwise from north) of a direction's horizontal part."""
-    return math.atan2(float(u[0]), float(u[1]))
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def _direction(course: float, climb: float, dim: int) -> np.ndarray:
-    if dim == 2:
-        return np.array([math.sin(course), math.cos(course)])
-    return np.array([math.cos(climb) * math.sin(course), math.cos(climb) * math.cos(course), math.sin(climb)])
-
-
-def turn_between(u: np.ndarray, v: np.ndarray) -> float:
-    """Horizontal heading change (rad) from direction ``u`` to ``v``."""
-    return abs(_wrap(course_of(v) - course_of(u)))
 
 
 def pursue(reference: Polyline, start: np.ndarray, heading: np.ndarray, *, merge_from: float, chord: float,
@@ -157,10 +141,10 @@ def pursue(reference: Polyline, start: np.ndarray, heading: np.ndarray, *, merge
         target = reference.at(min(s + lookahead, end))
         d = target - p
         want = course_of(d) if np.linalg.norm(d[:2]) > 1e-12 else course
-        course = course + float(np.clip(_wrap(want - course), -max_turn_rad, max_turn_rad))
+        course = course + float(np.clip(wrap_angle(want - course), -max_turn_rad, max_turn_rad))
         if dim == 3:
             climb = float(np.clip(math.atan2(d[2], float(np.linalg.norm(d[:2]))), -max_dive_rad, max_climb_rad))
-        u = _direction(course, climb, dim)
+        u = direction_of(course, climb, dim)
         p = p + chord * u
         pts.append(p.copy())
     return None

@@ -13,10 +13,10 @@ import numpy as np
 from ..core.collision import CollisionWorld
 from ..core.cost import CostModel
 from ..core.local import PotentialFieldBug2
-from ..core.polyline import arc_length, path_length
+from ..core.polyline import arc_length, course_deg_of, path_length
 from ..core.scenario import Goal, Scenario, Start
 from ..refine.verify import Verification, verify
-from .follow import Polyline, course_of, pursue
+from .follow import Polyline, pursue
 from .knowledge import HazardChecker, Knowledge
 
 _STRAY = 1.3  # a pursued piece longer than this times the reference it covered has gone round in circles
@@ -67,11 +67,6 @@ class Outcome:
 def seed_for(seed: int, *keys: int) -> int:
     """A seed derived from the flight's seed and a replan's numbers: same flight, same replans."""
     return int(np.random.SeedSequence([seed, *keys]).generate_state(1)[0])
-
-
-def course_deg(u: np.ndarray) -> float:
-    """Course (deg clockwise from north, [0, 360)) of a direction."""
-    return math.degrees(course_of(u)) % 360.0
 
 
 def rejoin_candidates(ms: Mission, q: np.ndarray, t: float, s_lo: float, checker: HazardChecker,
@@ -129,9 +124,9 @@ def accept(ms: Mission, piece: np.ndarray, s_merge: float, t: float, checker: Ha
     if s_merge >= G.length - 1e-9:
         goal = s.goal
     else:  # the terminal course bounds the turn where the piece meets the trajectory
-        goal = Goal(position=tuple(float(x) for x in G.at(s_merge)), attack_course_deg=course_deg(G.direction(s_merge)),
+        goal = Goal(position=tuple(float(x) for x in G.at(s_merge)), attack_course_deg=course_deg_of(G.direction(s_merge)),
                     attack_tolerance_deg=s.vehicle.max_turn_deg)
-    start = Start(position=tuple(float(x) for x in q), course_deg=course_deg(u))
+    start = Start(position=tuple(float(x) for x in q), course_deg=course_deg_of(u))
     world = ms.knowledge.planning_world(t, 0.0, ms.radius, moving=False, extra={"start": start, "goal": goal})
     v = verify(world, piece, CollisionWorld(world))
     if not v.ok:

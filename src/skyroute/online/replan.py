@@ -36,6 +36,7 @@ from ..core.local import Bug2, PotentialField, PotentialFieldBug2, simulate
 from ..core.plan import Termination
 from ..core.planners import REGISTRY
 from ..core.polyline import arc_length
+from ..core.polyline import course_deg_of as course_deg  # noqa: F401 - the scalar course, by its name here before the split
 from ..core.scenario import Goal, Start
 from ..refine.resample import prune
 from .follow import Polyline
@@ -43,7 +44,6 @@ from .knowledge import HazardChecker, segments_clear
 from .mission import Mission as Mission
 from .mission import Outcome as Outcome
 from .mission import accept as accept
-from .mission import course_deg as course_deg
 from .mission import effective_margin as effective_margin
 from .mission import pursue_and_accept
 from .mission import rejoin_candidates as rejoin_candidates

@@ -13,6 +13,7 @@ from ..core.cost import CostModel
 from ..core.lattice import default_resolution
 from ..core.plan import Termination
 from ..core.planners import make_planner
+from ..core.polyline import course_deg_of
 from ..core.problem import Problem
 from ..core.scenario import Bounds, Goal, Scenario, Start
 from ..core.terms import TERMS, Normalizer
@@ -23,7 +24,6 @@ from .mission import (
     Mission,
     Outcome,
     accept,
-    course_deg,
     effective_margin,
     pursue_and_accept,
     route_times,
@@ -123,11 +123,11 @@ def _window_try(ms: Mission, q: np.ndarray, u: np.ndarray, t: float, s_c: float,
     G, s = ms.glob, ms.scenario
     g = G.at(s_c)
     goal = s.goal if s_c >= G.length - 1e-9 else Goal(
-        position=tuple(float(x) for x in g), attack_course_deg=course_deg(G.direction(s_c)),
+        position=tuple(float(x) for x in g), attack_course_deg=course_deg_of(G.direction(s_c)),
         attack_tolerance_deg=0.5 * s.vehicle.max_turn_deg)  # half the turn limit: room for the NLP
     gap = float(np.linalg.norm(g - q))
     known = ms.knowledge.planning_world(t, 3.0 * gap / ms.speed, ms.radius + margin, extra={
-        "start": Start(position=tuple(float(x) for x in q), course_deg=course_deg(u)), "goal": goal})
+        "start": Start(position=tuple(float(x) for x in q), course_deg=course_deg_of(u)), "goal": goal})
     lo, hi = window_box(known, q, g, max(0.5 * gap, 4.0 * ms.margin, 8.0 * ms.step), zones)
     # margin 0: a window's edges are not the geofence, so they carry no boundary fence.
     sub = derive(known, name=f"{s.name}-window-{number}-{c}", bounds=Bounds(min=tuple(lo.tolist()), max=tuple(hi.tolist()), margin=0.0))

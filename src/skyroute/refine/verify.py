@@ -16,6 +16,11 @@ import numpy as np
 
 from ..core import ground
 from ..core.collision import CollisionWorld
+from ..core.polyline import angle_between
+from ..core.polyline import angle_diff_deg as angle_diff_deg
+from ..core.polyline import climb_angles_deg as climb_angles_deg
+from ..core.polyline import course_deg as course_deg
+from ..core.polyline import turn_angles_deg as turn_angles_deg
 from ..core.scenario import Scenario
 
 _MAX_CLEARANCE_SAMPLES = 6000  # cap on the analytic samples behind the reported min_clearance
@@ -134,36 +139,6 @@ class Verification:
             "turn_radius_limit_m": num(self.turn_radius_limit_m),
             "climb_limit_deg": num(self.climb_limit_deg),
         }
-
-
-def course_deg(vectors: np.ndarray) -> np.ndarray:
-    """Course (deg clockwise from north, in [0, 360)) of horizontal vectors (n, >=2)."""
-    v = np.atleast_2d(vectors)
-    return np.degrees(np.arctan2(v[:, 0], v[:, 1])) % 360.0
-
-
-def angle_diff_deg(a, b) -> np.ndarray:
-    """Unsigned difference of two courses (deg), in [0, 180]."""
-    return np.abs((np.asarray(a, float) - np.asarray(b, float) + 180.0) % 360.0 - 180.0)
-
-
-def turn_angles_deg(path: np.ndarray) -> np.ndarray:
-    """Horizontal heading change (deg) at each interior waypoint, skipping zero-length horizontal segments."""
-    h = np.diff(np.asarray(path, float)[:, :2], axis=0)
-    h = h[np.linalg.norm(h, axis=1) > 1e-12]
-    if len(h) < 2:
-        return np.zeros(0)
-    u, v = h[:-1], h[1:]
-    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    return np.degrees(np.abs(np.arctan2(cross, np.einsum("ij,ij->i", u, v))))
-
-
-def climb_angles_deg(path: np.ndarray) -> np.ndarray:
-    """Flight-path angle (deg, positive up) of each segment; zeros in 2D."""
-    d = np.diff(np.asarray(path, float), axis=0)
-    if d.shape[1] < 3:
-        return np.zeros(len(d))
-    return np.degrees(np.arctan2(d[:, 2], np.linalg.norm(d[:, :2], axis=1)))
 
 
 def dense_samples(path: np.ndarray, spacing: float, cap: int = _MAX_CLEARANCE_SAMPLES) -> np.ndarray:
@@ -316,8 +291,7 @@ def _min_turn_radius(path: np.ndarray) -> float:
     if len(h) < 2:
         return math.inf
     u, v = h[:-1], h[1:]
-    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    theta = np.abs(np.arctan2(cross, np.einsum("ij,ij->i", u, v)))
+    theta = angle_between(u, v)
     s = 2.0 * np.sin(theta / 2.0)
     ok = s > 1e-12
     if not ok.any():

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core import ground
-from ..core.polyline import arc_length
-from ..refine.verify import climb_angles_deg, turn_angles_deg
+from ..core.polyline import arc_length, climb_angles_deg, turn_angles_deg
 from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend_below
 from .world import draw_route, draw_world, new_figure, save, spread_labels
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.polyline import arc_length
+from ..core.polyline import arc_length, climb_angles_deg
 from .ground import along_path
 from .style import (
     BAND,
@@ -113,9 +113,7 @@ def _climb_limit(ax, scenario, w: np.ndarray, sw: np.ndarray) -> None:
     veh = scenario.vehicle
     if len(w) < 2:
         return
-    d = np.diff(w, axis=0)
-    flat = np.maximum(np.linalg.norm(d[:, :2], axis=1), 1e-12)
-    angle = np.degrees(np.arctan2(d[:, 2], flat))
+    angle = climb_angles_deg(w)
     over = (angle > veh.max_climb_deg + 1e-6) | (angle < -veh.max_dive_deg - 1e-6)
     for k in np.flatnonzero(over):
         ax.plot(sw[k : k + 2], w[k : k + 2, 2], color=LIMIT["color"], lw=3.0, zorder=6,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..polyline import course_rad
 from ..problem import Problem
 
 TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost edges as edges
@@ -143,7 +144,7 @@ class ColonyGraph:
         # Heading classes: the lattice has few distinct horizontal headings, so the turn objective of
         # every pair is tabulated once and a step's turn cost is one lookup.
         horiz = np.linalg.norm(vec[:, :2], axis=1) > 1e-12
-        course = np.arctan2(vec[:, 0], vec[:, 1])  # rad clockwise from north, as the cost model's course
+        course = course_rad(vec)  # rad clockwise from north, as the cost model's course
         keys, inverse = np.unique(np.round(course[horiz], _HEADING_DECIMALS), return_inverse=True)
         rep = np.zeros(keys.size)
         rep[inverse] = course[horiz]  # an exact representative of each class
