@@ -107,6 +107,11 @@ def turn_angles_deg(path: np.ndarray) -> np.ndarray:
 # ---- climbs ----------------------------------------------------------------------------------------
 
 
+def climb_of(u: np.ndarray) -> float:
+    """Flight-path angle (rad, positive up) of one 3D direction."""
+    return math.atan2(float(u[2]), float(np.linalg.norm(u[:2])))
+
+
 def climb_angles(segments: np.ndarray) -> np.ndarray:
     """Flight-path angle (rad, positive up) of 3D segment vectors (m, 3)."""
     return np.arctan2(segments[:, 2], np.sqrt(segments[:, 0] * segments[:, 0] + segments[:, 1] * segments[:, 1]))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.polyline import course_of as course_of
-from ..core.polyline import direction_of, wrap_angle
+from ..core.polyline import climb_of, direction_of, wrap_angle
 from ..core.polyline import turn_between as turn_between
 
 
@@ -143,7 +143,7 @@ def pursue(reference: Polyline, start: np.ndarray, heading: np.ndarray, *, merge
         want = course_of(d) if np.linalg.norm(d[:2]) > 1e-12 else course
         course = course + float(np.clip(wrap_angle(want - course), -max_turn_rad, max_turn_rad))
         if dim == 3:
-            climb = float(np.clip(math.atan2(d[2], float(np.linalg.norm(d[:2]))), -max_dive_rad, max_climb_rad))
+            climb = float(np.clip(climb_of(d), -max_dive_rad, max_climb_rad))
         u = direction_of(course, climb, dim)
         p = p + chord * u
         pts.append(p.copy())
