@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.polyline import course_of as course_of
 from ..core.polyline import climb_of, direction_of, wrap_angle
+from ..core.polyline import course_of as course_of
 from ..core.polyline import turn_between as turn_between
 
 
