@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -11,6 +10,7 @@ import numpy as np
 
 from ..encoding import to_jsonable
 from ..errors import SkyrouteError
+from .params import Interval, check_option
 from .polyline import path_length
 from .status import ResultStatus, SolverStats, honest
 
@@ -52,10 +52,8 @@ class Termination:
     def __post_init__(self) -> None:
         for name in ("max_iterations", "stall_iterations"):
             v = getattr(self, name)
-            if v is not None and (not isinstance(v, int | np.integer) or v < 0):
-                raise ValueError(f"The '{name}' parameter of Termination must be an int >= 0 or None. Got {v!r} instead.")
-        if self.time_limit_s is not None and not (self.time_limit_s >= 0 and math.isfinite(self.time_limit_s)):
-            raise ValueError(f"The 'time_limit_s' parameter of Termination must be a float >= 0. Got {self.time_limit_s!r} instead.")
+            check_option("Termination", name, v, Interval(int, 0, None, "left", allow_none=True))
+        check_option("Termination", "time_limit_s", self.time_limit_s, Interval(float, 0, None, "left", allow_none=True, finite=True))
 
     def restart(self) -> Termination:
         """A copy whose clock starts now."""

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..core.local import PotentialFieldBug2, Sensor, jsonable_params
+from ..core.params import Interval, Options, check_option
 from ..core.plan import Termination
 from ..core.scenario import Scenario
 from ..core.terms import Weights
@@ -43,17 +44,12 @@ STRATEGIES = ("local", "window", "none")
 def _check(strategy, sensor, step_m, margin_m, replan_threshold, termination, weights, local_planner, scenario):
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario (see skyroute.io.load_scenario); got {type(scenario).__name__}")
-    if strategy not in STRATEGIES:
-        raise ValueError(f"The 'strategy' parameter of fly must be one of {STRATEGIES}. Got {strategy!r} instead.")
+    check_option("fly", "strategy", strategy, Options(STRATEGIES))
     if sensor is not None and not isinstance(sensor, Sensor):
         raise TypeError(f"sensor must be a skyroute.core.local.Sensor or None; got {type(sensor).__name__}")
     for name, v in (("step_m", step_m), ("margin_m", margin_m)):
-        if v is not None and not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
-            raise ValueError(f"The {name!r} parameter of fly must be a float in the range (0, inf) or None. Got {v!r} instead.")
-    if not (isinstance(replan_threshold, int | float) and not isinstance(replan_threshold, bool)
-            and math.isfinite(replan_threshold) and replan_threshold >= 0):
-        raise ValueError(f"The 'replan_threshold' parameter of fly must be a float in the range [0, inf). "
-                         f"Got {replan_threshold!r} instead.")
+        check_option("fly", name, v, Interval(float, 0, None, allow_none=True, finite=True))
+    check_option("fly", "replan_threshold", replan_threshold, Interval(float, 0, None, "left", finite=True))
     if termination is not None and not isinstance(termination, Termination):
         raise TypeError(f"termination must be a Termination or None; got {type(termination).__name__}")
     if weights is not None and not isinstance(weights, Weights | dict):

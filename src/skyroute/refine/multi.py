@@ -20,6 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..core.params import Interval, check_option
 from ..core.plan import Plan, Termination
 from ..core.planners import make_planner
 from ..core.planners.routes import distinct_routes
@@ -73,13 +74,9 @@ def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, sc
     each route's discrete objective, refined cost, status and time, and which was kept (``chosen``, 0
     the plan's own route).
     """
-    if isinstance(alternatives, bool) or not isinstance(alternatives, int) or not 1 <= alternatives <= MAX_ROUTES:
-        raise ValueError(f"The 'alternatives' parameter of refine_best must be an int in the range [1, {MAX_ROUTES}]. "
-                         f"Got {alternatives!r} instead.")
+    check_option("refine_best", "alternatives", alternatives, Interval(int, 1, MAX_ROUTES, "both"))
     for name, value, low in (("screen", screen, 1.0), ("budget", budget, 0.0)):
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value >= low:
-            raise ValueError(f"The '{name}' parameter of refine_best must be a float in the range [{low:g}, inf). "
-                             f"Got {value!r} instead.")
+        check_option("refine_best", name, value, Interval(float, low, None, "left"))
     t0 = time.perf_counter()
     best = first if first is not None else refine(plan, **options)
     per_metre = abs(plan.cost.objective) / max(plan.length, 1e-9) if plan else 0.0

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..core import ground
 from ..core.collision import CollisionWorld
+from ..core.params import Interval, check_option
 from ..core.polyline import angle_between
 from ..core.polyline import angle_diff_deg as angle_diff_deg
 from ..core.polyline import climb_angles_deg as climb_angles_deg
@@ -51,9 +52,7 @@ class Tolerances:
 
     def __post_init__(self) -> None:
         for name in ("angle_deg", "altitude_m", "endpoint_m", "radius_rel"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"The '{name}' parameter of Tolerances must be a float >= 0. Got {v!r} instead.")
+            check_option("Tolerances", name, getattr(self, name), Interval(float, 0, None, "left", finite=True))
 
 
 @dataclass(frozen=True)

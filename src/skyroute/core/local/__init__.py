@@ -6,9 +6,10 @@ clearance ``sdf - vehicle.radius`` (m).
 
 from __future__ import annotations
 
+from ..params import Options, check_option
+from ..params import jsonable_params as jsonable_params
 from ..plan import Status as Status
 from ..plan import Termination as Termination
-from ._params import jsonable_params as jsonable_params
 from ._stepper import Event as Event
 from ._stepper import EventKind as EventKind
 from ._stepper import LocalPlanner as LocalPlanner
@@ -28,9 +29,7 @@ LOCAL_PLANNERS: dict[str, type[LocalPlanner]] = {cls.name: cls for cls in (Poten
 
 def local_planner(name: str, **params) -> LocalPlanner:
     """A local planner instance from its name and hyperparameters."""
-    if name not in LOCAL_PLANNERS:
-        raise ValueError(f"The 'planner' parameter of simulate must be one of {sorted(LOCAL_PLANNERS)}. "
-                         f"Got {name!r} instead.")
+    check_option("simulate", "planner", name, Options(tuple(sorted(LOCAL_PLANNERS))))
     return LOCAL_PLANNERS[name](**params)
 
 

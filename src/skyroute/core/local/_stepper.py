@@ -24,9 +24,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..params import Parametrized
 from ..plan import Status, Termination
 from ..scenario import Scenario
-from ._params import Parametrized
 
 # Central-difference step (m) for body gradients; relative to the coordinates' magnitude (see _readings).
 _GRAD_H = 1e-6

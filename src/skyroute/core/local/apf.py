@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..params import Boolean, Interval, Param
 from ..plan import Status
-from ._params import Boolean, Interval, Param
 from ._stepper import Decision, EventKind, LocalPlanner, Mode, Perception, RunContext, View
 
 _RHO_EPS = 1e-9  # m; the loop stops on contact, this only guards the division

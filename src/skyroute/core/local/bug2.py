@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import ScenarioError
+from ..params import Interval, Options, Param
 from ..plan import Status
 from ..scenario import Scenario
-from ._params import Interval, Options, Param
 from ._stepper import Decision, EventKind, LocalPlanner, Mode, Perception, RunContext, View
 
 # Largest angle (deg) between the wall tangent and the step when correcting the distance to the wall:

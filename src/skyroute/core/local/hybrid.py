@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..params import InstanceOf, Interval, Param
 from ..plan import Status
 from ..scenario import Scenario
-from ._params import InstanceOf, Interval, Param
 from ._stepper import Decision, EventKind, LocalPlanner, Mode, Perception, RunContext, View
 from .apf import APFState, PotentialField
 from .bug2 import Bug2, FollowState, mline_side, require_2d

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._params import Interval, Options, Param, Parametrized, TimeIntervals
+from ..params import Interval, Options, Param, Parametrized, TimeIntervals
 from ._stepper import Body, EventKind, Perception, SensorSession
 
 

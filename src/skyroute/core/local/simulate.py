@@ -9,11 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..params import jsonable_params
 from ..plan import Status, Termination
 from ..polyline import path_length
 from ..scenario import Scenario
 from ..status import SolverStats, honest
-from ._params import jsonable_params
 from ._stepper import Event, EventKind, LocalPlanner, run, world_bodies
 from .sensor import Sensor
 

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..distance import sdf_gradient
+from ..params import Param
 from ..problem import Problem
 from ._colony import COLONY_PARAMS, PAPER_DEFAULTS, ColonyPlanner
-from .base import Param, register
+from .base import register
 from .colony_model import ColonyGraph, step_model
 
 _A_FLOOR = 0.2  # Paper A: the control factor never drops below 0.2, so the field stays active

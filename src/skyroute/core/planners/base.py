@@ -1,43 +1,13 @@
-"""The planner contract, declared tunables, and the registry of global planners."""
+"""The planner contract and the registry of global planners (their tunables are ``core.params.Param``)."""
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from ..params import Param
 from ..plan import Plan, Termination
 from ..problem import Problem
-
-
-@dataclass(frozen=True)
-class Param:
-    """A declared tunable: type, open/closed range and default. Drives validation, CLI help and studies."""
-
-    kind: type
-    low: float | None = None
-    high: float | None = None
-    default: Any = None
-    closed: str = "both"  # which ends are included: both | left | right | neither
-    doc: str = ""
-
-    def check(self, owner: str, name: str, value: Any) -> None:
-        ok = isinstance(value, self.kind) and not isinstance(value, bool) or (self.kind is float and isinstance(value, int) and not isinstance(value, bool))
-        if ok and self.kind in (int, float):
-            v = float(value)
-            left_ok = self.low is None or (v >= self.low if self.closed in ("both", "left") else v > self.low)
-            right_ok = self.high is None or (v <= self.high if self.closed in ("both", "right") else v < self.high)
-            ok = math.isfinite(v) and left_ok and right_ok
-        if not ok:
-            lb = "[" if self.closed in ("both", "left") else "("
-            rb = "]" if self.closed in ("both", "right") else ")"
-            lo = "-inf" if self.low is None else f"{self.low:g}"
-            hi = "inf" if self.high is None else f"{self.high:g}"
-            raise ValueError(
-                f"The '{name}' parameter of {owner} must be a{'n' if self.kind is int else ''} "
-                f"{self.kind.__name__} in the range {lb}{lo}, {hi}{rb}. Got {value!r} instead."
-            )
 
 
 class Planner(ABC):

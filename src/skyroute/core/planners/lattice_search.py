@@ -6,9 +6,10 @@ import time
 
 import numpy as np
 
+from ..params import Param
 from ..plan import Plan, Status, Termination
 from ..problem import Problem
-from .base import Param, Planner, register
+from .base import Planner, register
 from .colony_model import ColonyGraph
 
 _TINY = 1e-12  # scipy's csgraph drops explicit zeros: keep zero-cost transitions as edges

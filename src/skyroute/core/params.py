@@ -1,8 +1,9 @@
-"""Hyperparameters as data: declared constraints, one message format, tunable ranges.
+"""Parameters and options as data: declared constraints, one message format, tunable ranges.
 
-Every local planner and the ``Sensor`` declare ``PARAMS``: a mapping from ``__init__`` keyword to a
-``Param`` (its constraint and, for tunables, the range a study should sweep). ``__init__`` stores the
-keywords and calls ``_validate_params()``, which phrases every failure the same way:
+The global planners, the local planners and the ``Sensor`` declare ``PARAMS``: a mapping from
+``__init__`` keyword to a ``Param`` (its constraint, default and, for tunables, the range a study should
+sweep). Functions with options (``fly``, ``refine_best``, ...) check them with :func:`check_option`.
+Every failure is phrased the same way, naming the parameter, the caller and the accepted values:
 
     The 'eta' parameter of PotentialField must be a float in the range (0, inf). Got -1 instead.
 """
@@ -24,6 +25,7 @@ class Interval:
     high: float | None = None
     closed: str = "neither"  # "neither" | "left" | "right" | "both"
     allow_none: bool = False
+    finite: bool = False  # reject infinities even where a bound is open
 
     def accepts(self, value: Any) -> bool:
         if value is None:
@@ -33,7 +35,7 @@ class Interval:
         if self.kind is int:
             if not isinstance(value, numbers.Integral):
                 return False
-        elif not isinstance(value, numbers.Real) or math.isnan(value):
+        elif not isinstance(value, numbers.Real) or math.isnan(value) or (self.finite and math.isinf(value)):
             return False
         lo_ok = self.low is None or (value >= self.low if self.closed in ("left", "both") else value > self.low)
         hi_ok = self.high is None or (value <= self.high if self.closed in ("right", "both") else value < self.high)
@@ -110,12 +112,65 @@ class TimeIntervals:
 
 
 @dataclass(frozen=True)
-class Param:
-    """A hyperparameter: its constraint and, if tunable, the (low, high) range studies sweep."""
+class OfType:
+    """Any value of one type (not ``bool`` for numbers), e.g. ``str`` choices validated by their owner."""
 
-    constraint: Interval | Options | Boolean | InstanceOf | TimeIntervals
-    search: tuple[float, float] | None = None
-    doc: str = ""
+    kind: type
+
+    def accepts(self, value: Any) -> bool:
+        return isinstance(value, self.kind) and not isinstance(value, bool)
+
+    def describe(self) -> str:
+        return f"a{'n' if self.kind is int else ''} {self.kind.__name__}"
+
+
+Constraint = Interval | Options | Boolean | InstanceOf | TimeIntervals | OfType
+
+
+class Param:
+    """A declared parameter: its constraint, default, the (low, high) range studies sweep, and a doc.
+
+    ``Param(constraint, default=..., search=..., doc=...)``, or the shorthand of the global planners
+    ``Param(kind, low, high, default, closed="both", doc=...)``: a finite int or float interval (its
+    ends included as ``closed`` says), or any value of ``kind`` for other types.
+    """
+
+    __slots__ = ("constraint", "default", "search", "doc")
+
+    def __init__(self, constraint: Constraint | type, low: float | None = None, high: float | None = None,
+                 default: Any = None, *, closed: str = "both", search: tuple[float, float] | None = None,
+                 doc: str = ""):
+        if isinstance(constraint, type):
+            kind = constraint
+            constraint = Interval(kind, low, high, closed, finite=True) if kind in (int, float) else OfType(kind)
+        self.constraint, self.default, self.search, self.doc = constraint, default, search, doc
+
+    @property
+    def kind(self) -> type | None:
+        """The value's type for intervals and plain types (what a command line converts text to)."""
+        return getattr(self.constraint, "kind", None)
+
+    @property
+    def low(self) -> float | None:
+        return getattr(self.constraint, "low", None)
+
+    @property
+    def high(self) -> float | None:
+        return getattr(self.constraint, "high", None)
+
+    def check(self, owner: str, name: str, value: Any) -> None:
+        """Raise the one-format ``ValueError`` unless ``value`` satisfies the constraint."""
+        check_option(owner, name, value, self.constraint)
+
+    def __repr__(self) -> str:
+        return f"Param({self.constraint!r}, default={self.default!r})"
+
+
+def check_option(owner: str, name: str, value: Any, constraint: Constraint) -> Any:
+    """``value`` if it satisfies ``constraint``, else the one-format ``ValueError`` naming ``name`` of ``owner``."""
+    if not constraint.accepts(value):
+        raise ValueError(f"The {name!r} parameter of {owner} must be {constraint.describe()}. Got {value!r} instead.")
+    return value
 
 
 def _fmt(x: float) -> str:
@@ -129,12 +184,7 @@ class Parametrized:
 
     def _validate_params(self) -> None:
         for name, spec in self.PARAMS.items():
-            value = getattr(self, name)
-            if not spec.constraint.accepts(value):
-                raise ValueError(
-                    f"The {name!r} parameter of {type(self).__name__} must be {spec.constraint.describe()}. "
-                    f"Got {value!r} instead."
-                )
+            spec.check(type(self).__name__, name, getattr(self, name))
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         """The hyperparameters as ``{name: value}``; with ``deep``, nested ones as ``outer__inner``."""
