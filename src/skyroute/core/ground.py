@@ -20,37 +20,14 @@ from the ground: :func:`segment_clearance` uses that test, per piece, with the s
 from __future__ import annotations
 
 import math
-import weakref
 
 import numpy as np
 
+from .identity_cache import IdentityCache
 from .terrain import Terrain
 
 _SQRT3 = math.sqrt(3.0)
 _MAX_BISECTIONS = 40
-
-
-class IdentityCache:
-    """Values derived from an object, kept while the object lives (keyed by identity, not equality).
-
-    Scenario objects compare by their fields, and two equal heightmap or mesh entries may name files in
-    different folders, so derived data must not be shared by equality.
-    """
-
-    def __init__(self):
-        self._data: dict[tuple, object] = {}
-
-    def get(self, obj, key, build):
-        k = (id(obj), key)
-        if k not in self._data:
-            self._data[k] = build()
-            ident = id(obj)
-            weakref.finalize(obj, self._drop, ident)
-        return self._data[k]
-
-    def _drop(self, ident: int) -> None:
-        for k in [k for k in self._data if k[0] == ident]:
-            del self._data[k]
 
 
 _CACHE = IdentityCache()

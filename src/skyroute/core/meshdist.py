@@ -1,16 +1,16 @@
 """FCL distances to triangle meshes, shared by the exact shape distances (``geometry.Mesh.sdf``) and the
-collision world (``collision.py``) so that neither imports the other. Imports nothing of skyroute.
+collision world (``collision.py``) so that neither imports the other.
 
-This module owns the FCL objects it builds for mesh shapes: a cache keyed by the shape's identity,
-dropped when the shape is garbage-collected; nothing is stored on the shapes.
+This module owns the FCL objects it builds for mesh shapes, in its own ``IdentityCache`` (keyed by the
+shape's identity, dropped when the shape is garbage-collected); nothing is stored on the shapes.
 """
 
 from __future__ import annotations
 
-import weakref
-
 import fcl
 import numpy as np
+
+from .identity_cache import IdentityCache
 
 
 class MeshModel(fcl.BVHModel):
@@ -29,17 +29,12 @@ def bvh_model(vertices: np.ndarray, triangles: np.ndarray) -> MeshModel:
     return model
 
 
-_OBJECTS: dict[int, fcl.CollisionObject] = {}
+_OBJECTS = IdentityCache()
 
 
 def mesh_object(mesh) -> fcl.CollisionObject:
     """The FCL object of a mesh shape (anything with ``vertices`` and ``triangles``), built once per shape."""
-    key = id(mesh)
-    obj = _OBJECTS.get(key)
-    if obj is None:
-        obj = _OBJECTS[key] = fcl.CollisionObject(bvh_model(mesh.vertices, mesh.triangles), fcl.Transform())
-        weakref.finalize(mesh, _OBJECTS.pop, key, None)  # an id is reused only after its object is gone
-    return obj
+    return _OBJECTS.get(mesh, "fcl", lambda: fcl.CollisionObject(bvh_model(mesh.vertices, mesh.triangles), fcl.Transform()))
 
 
 def mesh_unsigned_distance(mesh, points: np.ndarray) -> np.ndarray:
