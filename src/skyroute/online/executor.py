@@ -139,9 +139,6 @@ def fly(
     ValueError
         Also: a ``trajectory`` that is not verified or does not run from this scenario's start to its goal.
     """
-    from ..core.solve import plan_scenario as global_plan
-    from ..refine import refine
-
     _check(strategy, sensor, step_m, margin_m, replan_threshold, termination, weights, local_planner, scenario)
     t_wall = time.perf_counter()
     sensor = sensor if sensor is not None else Sensor()
@@ -159,16 +156,7 @@ def fly(
         traj, gplan = trajectory, trajectory.plan
         common["planner"] = gplan.planner
     else:
-        gplan = global_plan(scenario, name, weights=weights, seed=seed, resolution=resolution)
-        traj = refine(gplan, **refine_options) if gplan else None
-        if not traj and name != "lattice":
-            # A colony can miss a path, or find one refinement cannot make flyable, where the exact lattice
-            # search on the same lattice succeeds: take that, and say so, rather than not fly at all.
-            why = f"{name} plan {gplan.status.value}" if not gplan else f"refinement of the {name} plan {traj.status.value}"
-            common["notes"] = (f"{why}; the global trajectory comes from the lattice search instead",)
-            gplan = global_plan(scenario, "lattice", weights=weights, resolution=resolution, problem=gplan.problem)
-            traj = refine(gplan, **refine_options) if gplan else None
-            common["planner"] = "lattice"
+        gplan, traj = _global_trajectory(scenario, name, weights, seed, resolution, refine_options, common)
         if not gplan:
             return _no_plan(common, gplan, None, f"global plan {gplan.status.value}: {gplan.message}", t_wall)
         if not traj:
@@ -180,6 +168,28 @@ def fly(
                  local_planner=local_planner or default_local_planner(step, margin),
                  window_resolution=window_resolution, refine_options=refine_options)
     return Flyer(ms, strategy, replan_threshold, termination, common, gplan, traj, t_wall).run()
+
+
+def _global_trajectory(scenario: Scenario, name: str, weights, seed: int, resolution: float | None,
+                       refine_options: dict, common: dict):
+    """The global plan and its refined trajectory before take-off: ``(plan, trajectory or None)``.
+
+    Falls back to the lattice search (noted in ``common``) when a colony's plan or its refinement fails.
+    """
+    from ..core.solve import plan_scenario as global_plan
+    from ..refine import refine
+
+    gplan = global_plan(scenario, name, weights=weights, seed=seed, resolution=resolution)
+    traj = refine(gplan, **refine_options) if gplan else None
+    if not traj and name != "lattice":
+        # A colony can miss a path, or find one refinement cannot make flyable, where the exact lattice
+        # search on the same lattice succeeds: take that, and say so, rather than not fly at all.
+        why = f"{name} plan {gplan.status.value}" if not gplan else f"refinement of the {name} plan {traj.status.value}"
+        common["notes"] = (f"{why}; the global trajectory comes from the lattice search instead",)
+        gplan = global_plan(scenario, "lattice", weights=weights, resolution=resolution, problem=gplan.problem)
+        traj = refine(gplan, **refine_options) if gplan else None
+        common["planner"] = "lattice"
+    return gplan, traj
 
 
 def _check_trajectory(traj: Any, scenario: Scenario) -> None:

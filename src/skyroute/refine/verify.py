@@ -179,12 +179,32 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
     p = np.asarray(path, float)
     if p.ndim != 2 or p.shape[1] != scenario.dim or len(p) < 2:
         raise ValueError(f"path must be an (N >= 2, {scenario.dim}) array of waypoints, got shape {p.shape}")
-    veh = scenario.vehicle
     failures: list[str] = []
 
     if not np.all(np.isfinite(p)):
         failures.append("path has non-finite coordinates")
         p = np.nan_to_num(p)
+    outside = _check_endpoints_and_bounds(scenario, p, tol, failures)
+    colliding, min_clearance = _check_collisions(scenario, world, p, failures)
+    max_turn, max_climb, max_dive, climb_limit = _check_angles(scenario, p, tol, failures)
+    terminal, start_err = _check_courses(scenario, p, tol, failures)
+    alt_min, alt_max = _check_altitude(scenario, p, tol, failures)
+    radius, r_limit = _check_turn_radius(scenario, p, tol, failures)
+
+    return Verification(
+        ok=not failures, failures=tuple(failures), collision_free=not colliding, colliding_segments=tuple(colliding),
+        min_clearance=min_clearance, max_turn_deg=max_turn, max_climb_deg=max_climb, max_dive_deg=max_dive,
+        terminal_error_deg=terminal, start_course_error_deg=start_err, altitude_min_m=alt_min, altitude_max_m=alt_max,
+        min_turn_radius_m=radius, in_bounds=outside.size == 0, tolerances=tol, turn_radius_limit_m=r_limit,
+        climb_limit_deg=climb_limit if scenario.dim == 3 else 90.0,
+    )
+
+
+# ---- the checks of verify, in the order their failures are listed ---------------------------------
+
+
+def _check_endpoints_and_bounds(scenario: Scenario, p: np.ndarray, tol: Tolerances, failures: list[str]) -> np.ndarray:
+    """The path starts and ends at the scenario's start and goal, inside the bounds; the waypoints outside."""
     for name, idx, ref in (("start", 0, scenario.start_point), ("goal", -1, scenario.goal_point)):
         gap = float(np.linalg.norm(p[idx] - ref))
         if gap > tol.endpoint_m:
@@ -195,7 +215,13 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
     outside = np.flatnonzero(np.any((p < lo - slack) | (p > hi + slack), axis=1))
     if outside.size:
         failures.append(f"waypoint {int(outside[0])} at {np.round(p[outside[0]], 3).tolist()} lies outside the bounds")
+    return outside
 
+
+def _check_collisions(scenario: Scenario, world: CollisionWorld, p: np.ndarray,
+                      failures: list[str]) -> tuple[list[tuple[int, str]], float]:
+    """Capsule sweeps of every segment; returns the colliding (segment, label) pairs and the least clearance (m)."""
+    hi, lo = scenario.bounds.hi, scenario.bounds.lo
     # Collisions: continuous capsule sweeps; the analytic clearance below is reported, not judged.
     clear = world.segments_clear(p[:-1], p[1:])
     colliding = []
@@ -216,7 +242,13 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
     for k, _ in colliding[:8]:  # a collision between samples: look closer, and never report it as clear
         t = np.linspace(0.0, 1.0, 257)[:, None]
         min_clearance = min(min_clearance, float(np.min(scenario.clearance(p[k] + t * (p[k + 1] - p[k])))), 0.0)
+    return colliding, min_clearance
 
+
+def _check_angles(scenario: Scenario, p: np.ndarray, tol: Tolerances,
+                  failures: list[str]) -> tuple[float, float, float, float]:
+    """Turn, climb and dive limits; returns the largest turn, climb, dive and the climb limit (deg)."""
+    veh = scenario.vehicle
     turns = turn_angles_deg(p)
     max_turn = float(turns.max(initial=0.0))
     if max_turn > veh.max_turn_deg + tol.angle_deg:
@@ -234,7 +266,12 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
             failures.append(f"climb: {max_climb:.3f} deg on segment {int(np.argmax(climb))} exceeds {which}")
         if max_dive > veh.max_dive_deg + tol.angle_deg:
             failures.append(f"dive: {max_dive:.3f} deg on segment {int(np.argmin(climb))} exceeds max_dive_deg {veh.max_dive_deg:g}")
+    return max_turn, max_climb, max_dive, climb_limit
 
+
+def _check_courses(scenario: Scenario, p: np.ndarray, tol: Tolerances,
+                   failures: list[str]) -> tuple[float | None, float | None]:
+    """Terminal attack course and start course; returns their errors (deg), None where not asked for."""
     horiz = np.diff(p[:, :2], axis=0)
     moving = np.flatnonzero(np.linalg.norm(horiz, axis=1) > 1e-12)
     terminal = None
@@ -252,7 +289,13 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
         start_err = 180.0 if moving.size == 0 else float(angle_diff_deg(course_deg(horiz[moving[0]])[0], scenario.start.course_deg))
         if start_err > tol.angle_deg:
             failures.append(f"start course: first course is {start_err:.3f} deg off start.course_deg {scenario.start.course_deg:g}")
+    return terminal, start_err
 
+
+def _check_altitude(scenario: Scenario, p: np.ndarray, tol: Tolerances,
+                    failures: list[str]) -> tuple[float | None, float | None]:
+    """The altitude band (3D); returns the lowest and highest altitude above ground (m), None in 2D."""
+    veh = scenario.vehicle
     alt_min = alt_max = None
     if scenario.dim == 3:
         if scenario.terrain is not None:
@@ -266,21 +309,19 @@ def verify(scenario: Scenario, path: np.ndarray, world: CollisionWorld | None = 
                 failures.append(f"altitude: {alt_min:.2f} m AGL is below altitude.min {band.min:g}")
             if alt_max > band.max + tol.altitude_m:
                 failures.append(f"altitude: {alt_max:.2f} m AGL is above altitude.max {band.max:g}")
+    return alt_min, alt_max
 
+
+def _check_turn_radius(scenario: Scenario, p: np.ndarray, tol: Tolerances, failures: list[str]) -> tuple[float, float]:
+    """The smallest turn radius the spacing and turns give against the limit; returns both (m)."""
+    veh = scenario.vehicle
     radius = _min_turn_radius(p)
     r_limit = veh.turn_radius_limit
     if r_limit > 0 and radius < r_limit * (1.0 - tol.radius_rel):
         why = (f"min_turn_radius {veh.min_turn_radius:g}" if r_limit == veh.min_turn_radius else
                f"the bank limit's radius {r_limit:.4g} m (v^2 / (g tan {veh.max_bank_deg:g} deg))")
         failures.append(f"turn radius: spacing and turn give {radius:.4g} m < {why}")
-
-    return Verification(
-        ok=not failures, failures=tuple(failures), collision_free=not colliding, colliding_segments=tuple(colliding),
-        min_clearance=min_clearance, max_turn_deg=max_turn, max_climb_deg=max_climb, max_dive_deg=max_dive,
-        terminal_error_deg=terminal, start_course_error_deg=start_err, altitude_min_m=alt_min, altitude_max_m=alt_max,
-        min_turn_radius_m=radius, in_bounds=outside.size == 0, tolerances=tol, turn_radius_limit_m=r_limit,
-        climb_limit_deg=climb_limit if scenario.dim == 3 else 90.0,
-    )
+    return radius, r_limit
 
 
 def _min_turn_radius(path: np.ndarray) -> float:
