@@ -99,13 +99,12 @@ def plan(
         fail(f"--resolution: must be a number of metres > 0, got {resolution!r}")
     set_limits(max_lattice_points, allow_outside_paths)
     check_out(out)
-    from ..api import plan as make_plan
-    from ..core.planners import REGISTRY, make_planner
+    from ..core.planners import REGISTRY
     from ..io import load_scenario
 
     if planner not in REGISTRY:
         fail(f"--planner: unknown planner {planner!r}; choose one of {', '.join(sorted(REGISTRY))}")
-    from ..cli_tools import DelayedStatus, ReportingTermination
+    from ..cli_tools import DelayedStatus
     from ..core.problem import Problem
 
     params = _planner_params(REGISTRY[planner], param, heuristic)
@@ -117,14 +116,7 @@ def plan(
         check_size(scenario, resolution)  # the lattice's size, before the lattice (and any weights) is built
     with DelayedStatus(err_console, f"building the lattice of {shown(scenario.name)}..."):
         problem = Problem.build(scenario, resolution=resolution, weights=w)
-    with DelayedStatus(err_console, f"planning with {planner}...") as status:
-        def report(it, limit):
-            status.update(f"{planner}: iteration {it}" + (f" of {limit}" if limit else ""))
-
-        # The planner's own budget unless --iterations: a colony given no limit at all would drop the reporter.
-        budget = iterations if iterations is not None else getattr(make_planner(planner, **params), "max_iterations", None)
-        term = ReportingTermination(max_iterations=budget, report=report)
-        result = make_plan(scenario, planner, seed=seed, termination=term, problem=problem, **params)
+    result = _run_planner(scenario, problem, planner, params, iterations, seed)
     data = result.to_dict()
     data["scenario_file"] = str(Path(file).resolve())
     _add_geodetic(data, scenario)
@@ -141,27 +133,50 @@ def plan(
     if not result:
         raise typer.Exit(EXIT_NO_PATH)
     if refine:
-        from ..refine import refine as do_refine
+        _refine_and_write(result, scenario, file, time_limit, out, plot)
 
-        with DelayedStatus(err_console, "refining...") as status:
-            traj = do_refine(result, time_limit=time_limit,
-                             progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
-        tdata = traj.to_dict()
-        tdata["scenario_file"] = str(Path(file).resolve())
-        _add_geodetic(tdata, scenario)
-        save_json(out / "trajectory.json", tdata)
-        rep = traj.report
-        out_console.print(f"refine: [bold]{rep.status}[/bold] — {rep.message or 'ok'}; wrote {out / 'trajectory.json'}")
-        if plot:
-            from ..viz.refine import plot_trajectory
 
-            plot_trajectory(traj, result, out / "trajectory.png")
-            if scenario.dim == 3:
-                from ..cli_tools import write_3d_views
+def _run_planner(scenario, problem, planner: str, params: dict, iterations: int | None, seed: int | None):
+    """The plan, with the planner's progress on stderr."""
+    from ..api import plan as make_plan
+    from ..cli_tools import DelayedStatus, ReportingTermination
+    from ..core.planners import make_planner
 
-                write_3d_views(scenario, out, plan=result.waypoints, trajectory=traj.waypoints)
-        if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
-            raise typer.Exit(EXIT_NO_PATH)
+    with DelayedStatus(err_console, f"planning with {planner}...") as status:
+        def report(it, limit):
+            status.update(f"{planner}: iteration {it}" + (f" of {limit}" if limit else ""))
+
+        # The planner's own budget unless --iterations: a colony given no limit at all would drop the reporter.
+        budget = iterations if iterations is not None else getattr(make_planner(planner, **params), "max_iterations", None)
+        term = ReportingTermination(max_iterations=budget, report=report)
+        result = make_plan(scenario, planner, seed=seed, termination=term, problem=problem, **params)
+    return result
+
+
+def _refine_and_write(result, scenario, file: Path, time_limit: float, out: Path, plot: bool) -> None:
+    """``--refine``: the trajectory, its JSON (and figures); exit 1 when no verified trajectory came of it."""
+    from ..cli_tools import DelayedStatus
+    from ..refine import refine as do_refine
+
+    with DelayedStatus(err_console, "refining...") as status:
+        traj = do_refine(result, time_limit=time_limit,
+                         progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
+    tdata = traj.to_dict()
+    tdata["scenario_file"] = str(Path(file).resolve())
+    _add_geodetic(tdata, scenario)
+    save_json(out / "trajectory.json", tdata)
+    rep = traj.report
+    out_console.print(f"refine: [bold]{rep.status}[/bold] — {rep.message or 'ok'}; wrote {out / 'trajectory.json'}")
+    if plot:
+        from ..viz.refine import plot_trajectory
+
+        plot_trajectory(traj, result, out / "trajectory.png")
+        if scenario.dim == 3:
+            from ..cli_tools import write_3d_views
+
+            write_3d_views(scenario, out, plan=result.waypoints, trajectory=traj.waypoints)
+    if not traj:  # INFEASIBLE or FAILED: no verified trajectory to fly
+        raise typer.Exit(EXIT_NO_PATH)
 
 
 def _add_geodetic(data: dict, scenario) -> None:
