@@ -41,9 +41,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import ScenarioError
-from .geometry import dist_to
+from .distance import dist_to
+from .polyline import angle_between, climb_angles, course_deg, course_deg_of, dedupe
 from .scenario import Scenario
 from .terms import TERMS, Weights
+from .terms import CostBreakdown as CostBreakdown
+from .terms import Normalizer as Normalizer
 
 VIOLATIONS: tuple[str, ...] = ("collision", "no_fly", "turn", "climb", "altitude", "attack")
 """Violation keys: penetration depths as a fraction of the influence distance; angle excesses in rad
@@ -54,68 +57,6 @@ PENALTY_WEIGHT = 100.0
 """Default K: a violation of 0.01 (e.g. 0.6 deg of excess turn) outweighs the whole normalised cost (<= 1)."""
 
 _THREAT_EPS = 1e-3  # floor on threat distances (m): keeps R/d finite on top of a threat
-
-
-@dataclass(frozen=True)
-class Normalizer:
-    """Upper ends of the linear normalisations (lower ends: d_sg for length, 0 otherwise)."""
-
-    d_sg: float
-    length_max: float
-    turn_max: float = 2 * math.pi
-    altitude_max: float = 1.0
-    threat_max: float = 1.0
-    obstacle_max: float = 1.0
-    no_fly_max: float = 1.0
-    attack_full_deg: float = 90.0
-
-    @classmethod
-    def for_scenario(cls, scenario: Scenario) -> Normalizer:
-        """DESIGN.md's defaults: L_max = max_range or 3 d_sg; others scaled by d_sg."""
-        d = max(scenario.straight_distance, 1e-9)
-        band = scenario.vehicle.altitude
-        alt_span = (band.max - band.cruise) if band is not None else 1.0
-        imax = max((t.intensity for t in scenario.threats), default=1.0)
-        lmax = scenario.vehicle.max_range if scenario.vehicle.max_range is not None else 3.0 * d
-        lmax = max(lmax, d * (1.0 + 1e-9))
-        return cls(d_sg=d, length_max=lmax, altitude_max=d * max(alt_span, 1e-9), threat_max=d * imax, obstacle_max=d, no_fly_max=d)
-
-    def scales(self) -> np.ndarray:
-        """Divisor of each term's (offset) raw value, in TERMS order (attack handled by its trapezoid)."""
-        return np.array([self.length_max - self.d_sg, self.turn_max, self.altitude_max, self.threat_max,
-                         self.obstacle_max, self.no_fly_max, 1.0])
-
-
-@dataclass(frozen=True)
-class CostBreakdown:
-    """Per-term evaluation of one path: ``raw``, ``normalized``, ``weighted`` (TERMS-keyed), ``violations``, ``total``."""
-
-    raw: dict[str, float]
-    normalized: dict[str, float]
-    weighted: dict[str, float]
-    violations: dict[str, float]
-    total: float
-    penalty: float
-    saturated: tuple[str, ...] = ()
-
-    @property
-    def objective(self) -> float:
-        """What discrete planners minimise: ``total + penalty``."""
-        return self.total + self.penalty
-
-    @property
-    def feasible(self) -> bool:
-        return all(v <= 1e-9 for v in self.violations.values())
-
-    def to_dict(self) -> dict:
-        return {
-            "total": self.total,
-            "penalty": self.penalty,
-            "objective": self.objective,
-            "terms": {t: {"raw": self.raw[t], "normalized": self.normalized[t], "weight": (self.weighted[t] / self.normalized[t]) if self.normalized[t] else None, "weighted": self.weighted[t]} for t in TERMS},
-            "violations": dict(self.violations),
-            "saturated": list(self.saturated),
-        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,7 +210,7 @@ class CostModel:
         """Flight-path angle beyond the climb (``climb_limit_deg``: climb rate included) or dive limit (rad)
         of each 3D segment vector, (m,)."""
         v = self.scenario.vehicle
-        gamma = np.arctan2(seg[:, 2], dist_to(seg[:, :2], (0.0, 0.0)))
+        gamma = climb_angles(seg)
         return np.maximum(0.0, gamma - np.radians(v.climb_limit_deg)) + np.maximum(0.0, -gamma - np.radians(v.max_dive_deg))
 
     def point_violations(self, pts: np.ndarray) -> np.ndarray:
@@ -296,11 +237,11 @@ class CostModel:
 
     def turn_angles(self, path: np.ndarray) -> np.ndarray:
         """Horizontal heading change (rad) at each interior node; 0 where a segment has no horizontal extent."""
-        p = _dedupe(path)
+        p = dedupe(path)
         if len(p) < 3:
             return np.zeros(0)
         h = np.diff(p[:, :2], axis=0)
-        return _angle_between(h[:-1], h[1:])
+        return angle_between(h[:-1], h[1:])
 
     def final_course(self, path: np.ndarray) -> float | None:
         """Course (deg clockwise from north) of the last segment with horizontal extent, None if there is none."""
@@ -309,8 +250,7 @@ class CostModel:
         nz = np.flatnonzero(np.linalg.norm(h, axis=1) > 1e-12)
         if nz.size == 0:
             return None
-        dx, dy = h[nz[-1]]
-        return math.degrees(math.atan2(dx, dy)) % 360.0
+        return course_deg_of(h[nz[-1]])
 
     def attack_terms(self, course_deg: float | None) -> tuple[float, float, float]:
         """(raw deviation rad, normalised trapezoid, violation rad beyond tolerance) of a final course."""
@@ -416,7 +356,7 @@ class CostModel:
         keep = dist_to(seg, np.zeros(seg.shape[1])) > 1e-12
         h, own = seg[keep][:, :2], owner[keep]
         pair = own[:-1] == own[1:]
-        theta = _angle_between(h[:-1][pair], h[1:][pair])
+        theta = angle_between(h[:-1][pair], h[1:][pair])
         if theta.size:
             np.add.at(raw[:, 1], own[:-1][pair], theta)
             np.add.at(viol[:, 2], own[:-1][pair], self.turn_violation(theta))
@@ -426,28 +366,8 @@ class CostModel:
             last = np.full(B, -1)
             last[own[horiz]] = horiz  # fancy assignment keeps the last write: each path's last horizontal segment
             ok = last >= 0
-            course[ok] = np.degrees(np.arctan2(h[last[ok], 0], h[last[ok], 1])) % 360.0
+            course[ok] = course_deg(h[last[ok]])
             for i in range(B):
                 dev, norm, exc = self.attack_terms(None if np.isnan(course[i]) else float(course[i]))
                 raw[i, 6], att[i], viol[i, 5] = dev, norm, exc
         return raw, att, viol
-
-
-def _dedupe(path) -> np.ndarray:
-    """Drop consecutive repeated waypoints (zero-length segments carry no heading)."""
-    p = np.asarray(path, float)
-    if len(p) < 2:
-        return p
-    keep = np.r_[True, np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-12]
-    return p[keep]
-
-
-def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Unsigned angle (rad) between rows of u and v; 0 where either is (near) zero."""
-    nu = dist_to(u, (0.0, 0.0))
-    nv = dist_to(v, (0.0, 0.0))
-    ok = (nu > 1e-12) & (nv > 1e-12)
-    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
-    dot = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
-    ang = np.abs(np.arctan2(cross, dot))
-    return np.where(ok, ang, 0.0)

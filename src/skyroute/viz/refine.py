@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..refine.verify import climb_angles_deg, turn_angles_deg
+from ..core.polyline import climb_angles_deg, turn_angles_deg
 from .side import draw_side
 from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend, legend_below
 from .world import draw_route, draw_world, new_figure, save, spread_labels

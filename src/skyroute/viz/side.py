@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.geometry import arc_length
+from ..core.polyline import arc_length, climb_angles_deg
 from .ground import along_path
 from .style import (
     BAND,
@@ -115,9 +115,7 @@ def _climb_limit(ax, scenario, w: np.ndarray, sw: np.ndarray) -> None:
     veh = scenario.vehicle
     if len(w) < 2:
         return
-    d = np.diff(w, axis=0)
-    flat = np.maximum(np.linalg.norm(d[:, :2], axis=1), 1e-12)
-    angle = np.degrees(np.arctan2(d[:, 2], flat))
+    angle = climb_angles_deg(w)
     climb = veh.climb_limit_deg  # a climb-rate limit binds before max_climb_deg at speed
     over = (angle > climb + 1e-6) | (angle < -veh.max_dive_deg - 1e-6)
     for k in np.flatnonzero(over):

@@ -256,7 +256,7 @@ def spread_labels(ax, texts, *, steps: int = 8, avoid_lines: bool = True) -> int
                 gy = max(0.0, fy0 - b.y1, b.y0 - fy1)
                 return gx <= reach and gy <= reach
 
-        def free(b, strict: bool) -> bool:
+        def free(b, strict: bool, near=near) -> bool:
             return (inside(b) and not any(b.overlaps(p) for p in placed)
                     and not (strict and (_covers(b, lines) or (near is not None and not near(b)))))
 
