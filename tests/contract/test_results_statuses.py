@@ -11,10 +11,10 @@ import dataclasses
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute.core.local import Bug2, PotentialFieldBug2, simulate
@@ -24,8 +24,6 @@ from skyroute.core.status import USABLE, ResultStatus, honest, is_usable
 from skyroute.online import FlightStatus, fly
 from skyroute.refine import RefineStatus
 from skyroute.refine.verify import verify
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def _broken(scenario, path) -> dict[str, float]:

@@ -10,8 +10,9 @@ import ast
 from pathlib import Path
 
 import pytest
+from conftest import ROOT
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = ROOT / "src"
 PKG = "skyroute"
 # Modules every layer may use: they import nothing of skyroute but each other.
 BASE = {"skyroute.errors", "skyroute.checks", "skyroute.encoding", "skyroute.limits"}

@@ -9,14 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute.core.local import Bug2
 from skyroute.core.planners import LatticeSearch
 from skyroute.core.status import ResultStatus, SolverStats
 from skyroute.encoding import dumps, to_jsonable
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -23,7 +24,6 @@ from skyroute.core.scenario import Terrain
 from skyroute.io import scenario_from_dict
 from skyroute.refine.verify import verify
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 _DIR = Path(tempfile.mkdtemp(prefix="skyroute-terrain-"))
 _T = np.linspace(0.0, 1.0, 2001)
 

@@ -9,12 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute.core.collision import CollisionWorld
-
-ROOT = Path(__file__).resolve().parent.parent
-EXAMPLES = ROOT / "examples"
 
 
 def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:

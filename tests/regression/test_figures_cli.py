@@ -6,10 +6,10 @@ import shutil
 import subprocess
 import sys
 import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.cli_tools import (
     DelayedStatus,
@@ -20,7 +20,6 @@ from skyroute.cli_tools import (
 )
 from skyroute.weights.judgments import load_judgments, weights_from_file
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 BAD = EXAMPLES / "judgments_inconsistent.toml"
 
 

@@ -5,14 +5,13 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from skyroute.io import load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "geo_valley.toml"
 CLI = [sys.executable, "-c", "from skyroute.cli import main; main()"]
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh  # noqa: F401  (imported before tracemalloc starts: importing under it takes a minute)
+from conftest import EXAMPLES, ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -35,8 +36,6 @@ from skyroute.core.meshio import (
 )
 from skyroute.io import load_scenario, save_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = ROOT / "examples"
 CAP_BYTES = 3 * 1024**3
 REFUSED_PEAK = 200 * 1024**2  # in-process: refused inputs allocate next to nothing
 MAX_LINE = 300

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import json
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.core.collision import CollisionWorld
 from skyroute.core.local import (
@@ -27,7 +27,6 @@ from skyroute.core.local import (
 from skyroute.errors import ScenarioError
 from skyroute.io import load_scenario, scenario_from_dict
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 # Reached the goal: SUCCESS, or APPROXIMATE when the path breaks a limit (Bug2's corners break the turn
 # limit; statuses are honest, issue 14).
 ARRIVED = (Status.SUCCESS, Status.APPROXIMATE)

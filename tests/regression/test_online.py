@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.core.collision import CollisionWorld
 from skyroute.core.local import PotentialField, Sensor
@@ -22,7 +22,6 @@ from skyroute.online.follow import Polyline, pursue, turn_between
 from skyroute.online.knowledge import derive
 from skyroute.refine.verify import turn_angles_deg
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 RES = 1.0  # global lattice spacing (m): coarse, the worlds are 60 x 30 m
 
 

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import psutil
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.errors import ScenarioError
 from skyroute.studies import MAX_RUNS, load_study, read_results, run_study
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 WALLED_GOAL = """
 name = "walled-goal"
 [bounds]

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -29,8 +30,6 @@ from skyroute.weights import (
     suggest_repair,
     weights_from_file,
 )
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 # formulas.md §1.5: groups G1 = {length, turn, obstacle, no_fly}, G2 = {altitude}, G3 = {threat, attack}.
 GROUP = {"length": 1, "turn": 1, "obstacle": 1, "no_fly": 1, "altitude": 2, "threat": 3, "attack": 3}

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
@@ -19,7 +18,6 @@ from skyroute.core.planners.colony_model import ColonyGraph, inverse_eta, step_m
 from skyroute.core.problem import Problem
 from skyroute.io import scenario_from_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BUDGET = Termination(max_iterations=12)  # small: the contract does not need converged colonies
 ACA_TOLERANCE = 0.01  # ACA's median objective on paper_2d at 1 m (and on a small 3D world), relative to the exact lattice optimum
 PLANNERS = sorted(REGISTRY)

@@ -7,10 +7,10 @@ import math
 import subprocess
 import sys
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -25,7 +25,6 @@ from skyroute.core.planners.routes import distinct_threshold, frechet_exceeds
 from skyroute.core.problem import Problem
 from skyroute.io import scenario_from_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BUDGET = Termination(max_iterations=10)
 
 

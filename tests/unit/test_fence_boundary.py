@@ -6,10 +6,10 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -19,7 +19,6 @@ from skyroute.core.fence import length_near_boundary, share_near_boundary
 from skyroute.core.scenario import Scenario
 from skyroute.errors import ScenarioError
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute.report import STUDY_COLUMNS, build_report, num
@@ -21,7 +22,6 @@ try:
 except ImportError:  # studies still live under weights/
     from skyroute.studies import COLUMNS
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def _strict_parse(text: str) -> None:

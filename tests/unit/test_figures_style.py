@@ -3,18 +3,17 @@ axis rule of the convergence panel."""
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.io import load_scenario
 from skyroute.viz.plan import convergence_bands, use_log_axis
 from skyroute.viz.style import composite, contrast_ratio, new_figure, plt, relative_luminance, text_colour_on
 from skyroute.viz.world import draw_world, label_point, spread_labels
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 WORLDS = sorted(p.stem for p in EXAMPLES.glob("*.toml")
                 if "[bounds]" in p.read_text() and "mesh" not in p.stem)  # the mesh world has no labels to check
 

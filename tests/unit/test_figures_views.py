@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.core.geometry import arc_length
 from skyroute.io import load_scenario, scenario_from_dict
@@ -13,8 +12,6 @@ from skyroute.viz.ground import along_path, ground_grid, ground_spacing
 from skyroute.viz.side import plot_side, side_profile
 from skyroute.viz.style import new_figure, plt
 from skyroute.viz.view3d import figure_3d, shape_mesh, write_view
-
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 @pytest.fixture(scope="module")

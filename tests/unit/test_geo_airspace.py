@@ -6,18 +6,17 @@ import json
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pymap3d
 import pytest
+from conftest import EXAMPLES
 from shapely.geometry import Point, shape
 
 from skyroute.errors import ScenarioError
 from skyroute.geo.airspace import AirspaceWarning
 from skyroute.io import load_scenario, scenario_from_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 ORIGIN = {"lat": 47.0, "lon": 8.0, "alt_amsl": 500.0}
 
 

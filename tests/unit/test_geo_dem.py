@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pymap3d
 import pytest
+from conftest import EXAMPLES
 
 from skyroute.errors import ScenarioError
 from skyroute.io import load_scenario, save_scenario, scenario_from_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 ORIGIN = {"lat": 47.0, "lon": 8.0, "alt_amsl": 500.0}
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -17,8 +17,6 @@ from skyroute.core.collision import CollisionWorld
 from skyroute.core.lattice import Lattice, offsets
 from skyroute.core.planners import LatticeSearch
 from skyroute.io import scenario_from_dict
-
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def world(lo, hi, start, goal, obstacles=(), no_fly=(), margin=None, **extra):

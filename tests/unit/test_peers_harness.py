@@ -6,10 +6,9 @@ pmp-dependent tests skip where those optional packages (extra ``[bench]``) are n
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from benchmarks.peers import pmp_runner
@@ -18,8 +17,6 @@ from benchmarks.peers.scoring import Run, World, fallback_verify, score_path, su
 from benchmarks.peers.skyroute_runner import colony_params
 from benchmarks.peers.worlds_fallback import _reachable, random_world_2d, random_world_3d
 from skyroute import CostModel, Weights
-
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 @pytest.fixture(scope="module")

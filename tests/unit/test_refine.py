@@ -6,10 +6,10 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -22,7 +22,6 @@ from skyroute.refine.resample import min_spacing, prune, resample
 from skyroute.refine.smooth import smooth
 from skyroute.refine.verify import dense_samples, verify
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LENGTH_ONLY = Weights(length=1)
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -18,7 +18,6 @@ from skyroute.io import scenario_from_dict
 from skyroute.refine.corridor import Corridor, convex_pieces, nearest_on_segments
 from skyroute.refine.pipeline import RefineStatus
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 LENGTH_ONLY = skyroute.Weights(length=1)
 
 

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 from skyroute import ScenarioError, SkyrouteError, load_scenario, save_scenario
 from skyroute.core.meshio import icosphere, write_obj
 from skyroute.io import parse_document, scenario_from_dict, scenario_to_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FORMATS = ("toml", "json", "yaml")
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute.core.terms import TERMS, Weights
@@ -41,7 +42,6 @@ from skyroute.studies import (
 from skyroute.weights.ahp import SAATY_SCALE, solve_ahp
 from skyroute.weights.judgments import load_judgments
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PAPER_2D = str(EXAMPLES / "paper_2d.toml")
 BASE = Weights.paper_default()
 

@@ -6,10 +6,10 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import skyroute
 from skyroute import ScenarioError
@@ -19,7 +19,6 @@ from skyroute.io import scenario_from_dict
 from skyroute.refine.pipeline import timestamps
 from skyroute.refine.verify import verify
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 BASE3 = {"bounds": {"min": [0, 0, 0], "max": [1000, 1000, 500]}, "start": {"position": [10, 10, 100]},
          "goal": {"position": [990, 990, 100]}}
 
