@@ -10,7 +10,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import example
 
 from skyroute.core.collision import CollisionWorld
 from skyroute.core.local import (
@@ -25,7 +25,7 @@ from skyroute.core.local import (
     simulate,
 )
 from skyroute.errors import ScenarioError
-from skyroute.io import load_scenario, scenario_from_dict
+from skyroute.io import scenario_from_dict
 
 # Reached the goal: SUCCESS, or APPROXIMATE when the path breaks a limit (Bug2's corners break the turn
 # limit; statuses are honest, issue 14).
@@ -33,26 +33,22 @@ ARRIVED = (Status.SUCCESS, Status.APPROXIMATE)
 RHO, RHO_B = 3.0, 4.0  # Paper B Table 5: influence and expanded influence radius (m, surface clearance)
 
 
-def _world(name: str):
-    return load_scenario(EXAMPLES / f"{name}.toml")
-
-
 @pytest.fixture(scope="module")
 def wall():
-    s = _world("bug2_wall")
+    s = example("bug2_wall")
     return s, {pl.name: simulate(s, pl) for pl in (PotentialField(), Bug2(), PotentialFieldBug2())}
 
 
 @pytest.fixture(scope="module")
 def trap():
-    s = _world("u_trap")
+    s = example("u_trap")
     return s, {pl.name: simulate(s, pl) for pl in (PotentialField(), Bug2(), PotentialFieldBug2())}
 
 
 def _fault_runs(world: str, body: int) -> dict:
     """Paper B Secs. 5.2-5.3: the sensor fails when the UAV is 4.5 m from obstacle ``body`` and its range
     drops from 6 m to 2 m; flown without the expanded-range rule and with it (Eq. 6)."""
-    s = _world(world)
+    s = example(world)
     apf = PotentialField(step=0.25)
     healthy = simulate(s, apf, sensor=Sensor())
     t0 = healthy.time_within(body, 4.5)
@@ -235,7 +231,7 @@ def test_random_worlds_end_cleanly(seed):
 
 
 def test_same_seed_same_path():
-    s = _world("bug2_wall")
+    s = example("bug2_wall")
     apf = PotentialField(disturbance=0.3)
     a = simulate(s, apf, seed=7, termination=Termination(max_iterations=150))
     b = simulate(s, apf, seed=7, termination=Termination(max_iterations=150))
@@ -246,13 +242,13 @@ def test_same_seed_same_path():
 
 def test_apf_with_lateral_disturbance_still_fails_at_the_wall():
     # Paper B: pure APF cannot get past the wall "even if a lateral disturbance is applied".
-    sim = simulate(_world("bug2_wall"), PotentialField(disturbance=0.3), seed=1)
+    sim = simulate(example("bug2_wall"), PotentialField(disturbance=0.3), seed=1)
     assert sim.status is Status.LOCAL_MINIMUM
 
 
 @pytest.mark.parametrize("planner", [PotentialField(), Bug2(), PotentialFieldBug2()], ids=lambda p: p.name)
 def test_termination_bounds_the_run(planner):
-    s = _world("u_trap")
+    s = example("u_trap")
     sim = simulate(s, planner, termination=Termination(max_iterations=30))
     assert sim.status is Status.TIMEOUT
     assert len(sim.path) <= 31
@@ -260,7 +256,7 @@ def test_termination_bounds_the_run(planner):
 
 
 def test_stall_limit_reports_local_minimum():
-    sim = simulate(_world("u_trap"), PotentialField(window=10_000), termination=Termination(max_iterations=None, stall_iterations=15))
+    sim = simulate(example("u_trap"), PotentialField(window=10_000), termination=Termination(max_iterations=None, stall_iterations=15))
     assert sim.status is Status.LOCAL_MINIMUM
     assert "no progress" in sim.message
 
@@ -271,7 +267,7 @@ def test_traps_end_quickly_with_default_termination(trap):
 
 
 def test_inputs_not_mutated():
-    s = _world("sensor_fault")
+    s = example("sensor_fault")
     before = s.model_dump()
     planner = PotentialFieldBug2(apf=PotentialField(step=0.25))
     sensor = Sensor(faults=[(4.0, 6.0)])

@@ -10,23 +10,19 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, example
 
 from skyroute.core.collision import CollisionWorld
 from skyroute.core.local import PotentialField, Sensor
 from skyroute.core.plan import Termination
 from skyroute.errors import ScenarioError
-from skyroute.io import load_scenario, scenario_from_dict
+from skyroute.io import scenario_from_dict
 from skyroute.online import FlightEventKind, FlightStatus, fly
 from skyroute.online.follow import Polyline, pursue, turn_between
 from skyroute.online.knowledge import derive
 from skyroute.refine.verify import turn_angles_deg
 
 RES = 1.0  # global lattice spacing (m): coarse, the worlds are 60 x 30 m
-
-
-def _world(name: str):
-    return load_scenario(EXAMPLES / f"{name}.toml")
 
 
 _FLIGHTS: dict = {}
@@ -36,7 +32,7 @@ def flight(world: str, strategy: str, **kw):
     """One flight per (world, strategy), shared by the tests (each takes about a second)."""
     key = (world, strategy, tuple(sorted(kw.items())))
     if key not in _FLIGHTS:
-        _FLIGHTS[key] = fly(_world(world), strategy=strategy, resolution=RES, seed=0, **kw)
+        _FLIGHTS[key] = fly(example(world), strategy=strategy, resolution=RES, seed=0, **kw)
     return _FLIGHTS[key]
 
 
@@ -63,7 +59,7 @@ def _joined_turns_ok(f) -> None:
 
 
 def test_popup_wall_global_trajectory_runs_into_the_hidden_wall():
-    s = _world("popup_wall")
+    s = example("popup_wall")
     wall = s.events[0].shape
     known = derive(s, obstacles=s.obstacles + (wall,), events=())
     f = flight("popup_wall", "none")
@@ -182,7 +178,7 @@ def test_replan_threshold_decides_whether_a_threat_is_worth_it():
 
 
 def _barrier():
-    d = _world("popup_wall").model_dump(mode="json", exclude_none=True)
+    d = example("popup_wall").model_dump(mode="json", exclude_none=True)
     d["events"] = [{"kind": "obstacle", "hidden": True, "name": "barrier",
                     "shape": {"type": "box", "min": [29, 0], "max": [30.5, 30]}}]
     return scenario_from_dict(d)
@@ -199,7 +195,7 @@ def test_no_safe_piece_loiters_before_the_barrier():
 
 def test_same_seed_same_flight():
     a = flight("popup_wall", "local")
-    b = fly(_world("popup_wall"), strategy="local", resolution=RES, seed=0)
+    b = fly(example("popup_wall"), strategy="local", resolution=RES, seed=0)
     assert np.array_equal(a.path, b.path) and np.array_equal(a.times, b.times)
     assert [(e.kind, e.index, e.detail.split(" in ")[0]) for e in a.events] == \
         [(e.kind, e.index, e.detail.split(" in ")[0]) for e in b.events]
@@ -218,7 +214,7 @@ def test_flight_json_is_complete_and_strict():
 
 
 def test_termination_caps_control_steps():
-    f = fly(_world("popup_wall"), strategy="none", resolution=RES, termination=Termination(max_iterations=10))
+    f = fly(example("popup_wall"), strategy="none", resolution=RES, termination=Termination(max_iterations=10))
     assert f.status is FlightStatus.TIMEOUT
     assert f.length == pytest.approx(10 * f.step_m)
 
@@ -253,18 +249,18 @@ def test_pursuit_limits_every_turn_and_merges_onto_the_reference():
 ])
 def test_bad_parameters_raise_typed_errors(kwargs, error):
     with pytest.raises(error):
-        fly(_world("popup_wall"), **kwargs)
+        fly(example("popup_wall"), **kwargs)
 
 
 def test_bad_scenarios_raise_typed_errors():
     with pytest.raises(TypeError):
         fly(str(EXAMPLES / "popup_wall.toml"))
-    s = _world("popup_wall")
+    s = example("popup_wall")
     moving_goal = derive(s, goal=s.goal.model_copy(update={"velocity": (0.0, 1.0)}))
     with pytest.raises(ScenarioError, match="goal.velocity"):
         fly(moving_goal)
     with pytest.raises(ScenarioError, match="window"):
-        fly(_world("paper_3d"), strategy="local")
+        fly(example("paper_3d"), strategy="local")
     traj = flight("popup_threat", "none").global_trajectory
     with pytest.raises(ValueError, match="start to its goal"):
         fly(s, trajectory=replace(traj, waypoints=traj.waypoints[::-1].copy()))

@@ -7,11 +7,10 @@ import math
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, write
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -365,12 +364,6 @@ def test_aip_and_aij_differ_on_inconsistent_experts():
 # --- files ----------------------------------------------------------------------------------------
 
 
-def write(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "j.toml"
-    path.write_text(text)
-    return path
-
-
 def test_example_files_load():
     for name in ("paper", "experts", "inconsistent"):
         assert load_judgments(EXAMPLES / f"judgments_{name}.toml").criteria == TERMS
@@ -416,6 +409,7 @@ def test_inconsistent_file_names_file_and_judgment(tmp_path):
         tmp_path,
         f'[[experts]]\nname = "sloppy"\n[experts.judgments]{body}\n'
         f'[[experts]]\nname = "careful"\n[experts.judgments]{body.replace(chr(34) + "1/5" + chr(34), "4")}',
+        "j.toml",
     )
     report = weights_from_file(group, aggregation="aip", on_inconsistent="accept")
     assert [(c.expert, c.i, c.j) for c in report.repair] == [("sloppy", "length", "threat")]
@@ -469,7 +463,7 @@ def test_inconsistent_file_names_file_and_judgment(tmp_path):
     ],
 )
 def test_bad_file_names_file_and_field(tmp_path, text, field, message):
-    path = write(tmp_path, text)
+    path = write(tmp_path, text, "j.toml")
     with pytest.raises(ScenarioError, match=message) as caught:
         load_judgments(path)
     assert caught.value.field == field and caught.value.source == str(path)
@@ -483,7 +477,7 @@ def test_missing_file(tmp_path):
 
 
 def test_scale_warning_names_file(tmp_path):
-    path = write(tmp_path, 'criteria = ["a", "b"]\n[[experts]]\n[experts.judgments]\n"a/b" = 12\n')
+    path = write(tmp_path, 'criteria = ["a", "b"]\n[[experts]]\n[experts.judgments]\n"a/b" = 12\n', "j.toml")
     with pytest.warns(JudgmentScaleWarning, match=r'j\.toml: experts\[0\]\.judgments\."a/b": a/b = 12'):
         load_judgments(path)
 

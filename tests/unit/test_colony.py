@@ -25,11 +25,6 @@ COLONIES = [name for name in PLANNERS if REGISTRY[name].stochastic]
 
 
 @pytest.fixture(scope="module")
-def paper_2d() -> Problem:
-    return Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0)
-
-
-@pytest.fixture(scope="module")
 def optimum(paper_2d) -> float:
     return LatticeSearch().plan(paper_2d).cost.objective
 

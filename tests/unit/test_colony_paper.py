@@ -28,11 +28,6 @@ from skyroute.io import scenario_from_dict
 BUDGET = Termination(max_iterations=10)
 
 
-@pytest.fixture(scope="module")
-def paper_2d() -> Problem:
-    return Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0)
-
-
 def _turns_deg(path: np.ndarray) -> np.ndarray:
     seg = np.diff(path, axis=0)
     a, b = seg[:-1], seg[1:]

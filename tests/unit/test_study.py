@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, write
 
 import skyroute
 from skyroute.core.terms import TERMS, Weights
@@ -143,12 +143,6 @@ def test_noisy_judgments_are_seeded_reciprocal_and_clipped_to_the_scale():
 # --------------------------------------------------------------------------------- study files
 
 
-def write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
 def test_example_study_loads_with_the_documented_size():
     study = Study.from_file(EXAMPLES / "paper_2d_study.toml")
     assert study.n_runs == 102 and len(study.runs()) == 102
@@ -180,7 +174,7 @@ def test_study_file_resolves_paths_against_its_folder_and_builds_every_variant_k
         noise = 0.1
         n = 2
         seed = 4
-    """)
+    """, "study.toml")
     study = load_study(path)
     kinds = [v.kind for v in study.variants]
     assert kinds.count("base") == 1 and kinds.count("oat") == 1 and kinds.count("dirichlet") == 2
@@ -215,7 +209,7 @@ BAD = [
 
 @pytest.mark.parametrize(("text", "field", "message"), BAD, ids=[b[1] for b in BAD])
 def test_bad_study_files_name_the_file_and_the_field(tmp_path, text, field, message):
-    path = write(tmp_path, text.format(w=PAPER_2D))
+    path = write(tmp_path, text.format(w=PAPER_2D), "study.toml")
     with pytest.raises(ScenarioError) as info:
         load_study(path)
     assert info.value.field == field
@@ -224,7 +218,7 @@ def test_bad_study_files_name_the_file_and_the_field(tmp_path, text, field, mess
 
 
 def test_toml_syntax_errors_name_the_file(tmp_path):
-    path = write(tmp_path, "scenarios = [")
+    path = write(tmp_path, "scenarios = [", "study.toml")
     with pytest.raises(ScenarioError, match="not valid TOML") as info:
         load_study(path)
     assert str(info.value).startswith(str(path))
