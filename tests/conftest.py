@@ -13,8 +13,11 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from skyroute.core.plan import Termination
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
+BUDGET = Termination(max_iterations=12)  # small: neither the planner contract nor the colony tests need converged colonies
 
 # "default" keeps the plain `python -m pytest` run short; "thorough" (HYPOTHESIS_PROFILE=thorough) is the
 # long search. Tests that set their own max_examples keep it under either profile: they are the ones
@@ -38,6 +41,21 @@ def write(folder: Path, text: str, name: str) -> Path:
     path = folder / name
     path.write_text(text)
     return path
+
+
+def plan_with(name: str, problem, seed: int = 0, termination=BUDGET):
+    """The plan of the registered planner ``name`` on ``problem``, by default on the short colony budget."""
+    from skyroute.core.planners import make_planner
+
+    return make_planner(name).plan(problem, termination=termination, seed=seed)
+
+
+def unclipped_objective(cost, paths):
+    """``total + penalty`` of each path (n_i, dim) without capping saturated terms: what the lattice
+    search adds up edge by edge, i.e. ``cost.objective(p, clip=False)`` for all paths in one batch."""
+    raw, attack, violations = cost.raw_batch(paths)
+    _, _, total, penalty = cost.combine(raw, attack, violations, clip=False)
+    return total + penalty
 
 
 @pytest.fixture(scope="module")

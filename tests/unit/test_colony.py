@@ -1,10 +1,10 @@
-"""ACO and ACA on the colony engine (issue 4), and the contract every registered planner keeps."""
+"""ACO and ACA on the colony engine (issue 4); the contract every planner keeps is in contract/."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import BUDGET, EXAMPLES, plan_with
 
 import skyroute
 import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
@@ -18,7 +18,6 @@ from skyroute.core.planners.colony_model import ColonyGraph, inverse_eta, step_m
 from skyroute.core.problem import Problem
 from skyroute.io import scenario_from_dict
 
-BUDGET = Termination(max_iterations=12)  # small: the contract does not need converged colonies
 ACA_TOLERANCE = 0.01  # ACA's median objective on paper_2d at 1 m (and on a small 3D world), relative to the exact lattice optimum
 PLANNERS = sorted(REGISTRY)
 COLONIES = [name for name in PLANNERS if REGISTRY[name].stochastic]
@@ -27,14 +26,6 @@ COLONIES = [name for name in PLANNERS if REGISTRY[name].stochastic]
 @pytest.fixture(scope="module")
 def optimum(paper_2d) -> float:
     return LatticeSearch().plan(paper_2d).cost.objective
-
-
-def _box_ring_world() -> dict:
-    """A 20 x 20 m world whose goal sits inside a closed ring of four boxes."""
-    walls = [([11, 11], [19, 12]), ([11, 18], [19, 19]), ([11, 11], [12, 19]), ([18, 11], [19, 19])]
-    return {"name": "enclosed-goal", "bounds": {"min": [0, 0], "max": [20, 20]},
-            "start": {"position": [2, 2]}, "goal": {"position": [15, 15]},
-            "obstacles": [{"type": "box", "min": lo, "max": hi} for lo, hi in walls]}
 
 
 def _small_3d() -> Problem:
@@ -46,69 +37,12 @@ def _small_3d() -> Problem:
     return Problem.build(scenario_from_dict(data), resolution=100.0)
 
 
-def _plan(name: str, problem: Problem, seed: int = 0, termination: Termination | None = BUDGET):
-    return make_planner(name).plan(problem, termination=termination, seed=seed)
-
-
-# ---- the contract, for every registered planner --------------------------------------------------
-
-@pytest.mark.parametrize("name", PLANNERS)
-def test_success_path_is_in_bounds_and_collision_free(name, paper_2d):
-    plan = _plan(name, paper_2d)
-    assert plan.status is Status.SUCCESS and plan
-    path = plan.waypoints
-    s = paper_2d.scenario
-    assert np.allclose(path[0], s.start_point) and np.allclose(path[-1], s.goal_point)
-    assert np.all(path >= s.bounds.lo - 1e-9) and np.all(path <= s.bounds.hi + 1e-9)
-    assert paper_2d.world.path_clear(path)  # FCL capsules
-    t = np.linspace(0.0, 1.0, 41)[:, None, None]
-    dense = (path[:-1] + t * (path[1:] - path[:-1])).reshape(-1, path.shape[1])
-    assert s.clearance(dense).min() >= -1e-9  # analytic signed distances
-
-
-@pytest.mark.parametrize("name", PLANNERS)
-def test_same_seed_gives_the_same_plan(name, paper_2d):
-    a, b = _plan(name, paper_2d, seed=7), _plan(name, paper_2d, seed=7)
-    np.testing.assert_array_equal(a.waypoints, b.waypoints)
-    np.testing.assert_array_equal(a.history_best, b.history_best)
-    assert a.cost.objective == b.cost.objective
-
-
-@pytest.mark.parametrize("name", PLANNERS)
-def test_unreachable_goal_returns_no_path_quickly(name):
-    problem = Problem.build(scenario_from_dict(_box_ring_world()), resolution=1.0)
-    plan = _plan(name, problem, termination=Termination(max_iterations=50))
-    assert plan.status is Status.NO_PATH and not plan
-    assert len(plan.waypoints) == 0 and plan.cost is None  # (how fast: the benchmarks time it)
-
-
-@pytest.mark.parametrize("name", PLANNERS)
-@pytest.mark.parametrize("budget", [Termination(max_iterations=0), Termination(time_limit_s=0.0)])
-def test_zero_budget_returns_timeout(name, budget, paper_2d):
-    plan = _plan(name, paper_2d, termination=budget)
-    assert plan.status is Status.TIMEOUT and not plan
-
-
-@pytest.mark.parametrize("name", PLANNERS)
-def test_inputs_are_not_mutated(name, paper_2d):
-    lat = paper_2d.lattice
-    before = [a.copy() for a in (lat.points, lat.neighbors, lat.mask, lat.edge_length, paper_2d.edge_objective)]
-    weights = paper_2d.cost.weights
-    planner = make_planner(name)
-    params = planner.get_params()
-    _plan(name, paper_2d, seed=3)
-    after = (lat.points, lat.neighbors, lat.mask, lat.edge_length, paper_2d.edge_objective)
-    for x, y in zip(before, after, strict=True):
-        np.testing.assert_array_equal(x, y)
-    assert paper_2d.cost.weights == weights and planner.get_params() == params
-
-
 # ---- colonies: bounds, accuracy, exact scoring -------------------------------------------------
 
 @pytest.mark.parametrize("name", COLONIES)
 def test_colony_never_beats_the_exact_optimum(name, paper_2d, optimum):
     for seed in range(3):
-        assert _plan(name, paper_2d, seed=seed).cost.objective >= optimum - 1e-9
+        assert plan_with(name, paper_2d, seed=seed).cost.objective >= optimum - 1e-9
 
 
 def test_aca_is_within_tolerance_of_the_optimum_on_paper_2d(paper_2d, optimum):
@@ -118,7 +52,7 @@ def test_aca_is_within_tolerance_of_the_optimum_on_paper_2d(paper_2d, optimum):
 
 @pytest.mark.parametrize("name", COLONIES)
 def test_history_and_convergence_are_recorded(name, paper_2d):
-    plan = _plan(name, paper_2d, seed=1)
+    plan = plan_with(name, paper_2d, seed=1)
     h = plan.history_best
     assert len(h) == plan.iterations == BUDGET.max_iterations == len(plan.history_mean)
     assert np.all(np.diff(h[np.isfinite(h)]) <= 1e-12)
