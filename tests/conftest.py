@@ -7,7 +7,12 @@ and registers this module as ``conftest``, so the import reuses it rather than l
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import subprocess
+import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -41,6 +46,53 @@ def write(folder: Path, text: str, name: str) -> Path:
     path = folder / name
     path.write_text(text)
     return path
+
+
+def run_cli(*args, cwd: Path | str | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``skyroute ARGS`` through the real entry point (``skyroute.cli.main``), exit code and both streams.
+
+    In this process rather than a child: a fresh interpreter spends about a second importing skyroute,
+    which over the suite's CLI calls was a third of the default run. What a child would start with is
+    restored around the call: the working folder, the environment and limits (``--max-*`` options set
+    both), Python's default warning filters and plain ``showwarning`` (pytest records warnings, a child
+    prints them on stderr, which the tests read). Signals, memory caps and import side effects still
+    need a real child process; those tests start one themselves.
+    """
+    from skyroute import limits
+    from skyroute.cli import main
+
+    argv = [str(a) for a in args]
+    out, err = io.StringIO(), io.StringIO()
+    saved_argv, saved_cwd, saved_env = sys.argv, os.getcwd(), dict(os.environ)
+    saved_limits, saved_format = dict(limits.LIMITS), warnings.formatwarning
+    code = 0
+    try:
+        sys.argv = ["skyroute", *argv]
+        os.environ.update(env or {})
+        if cwd is not None:
+            os.chdir(cwd)
+        with warnings.catch_warnings(), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            warnings.resetwarnings()
+            for action, category in (("ignore", DeprecationWarning), ("ignore", PendingDeprecationWarning),
+                                     ("ignore", ImportWarning), ("ignore", ResourceWarning)):
+                warnings.simplefilter(action, category)
+            warnings.showwarning = lambda message, category, filename, lineno, file=None, line=None: \
+                sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+            try:
+                main()
+            except SystemExit as exc:
+                if isinstance(exc.code, str):  # sys.exit("message"): printed, exit status 1
+                    err.write(exc.code + "\n")
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    finally:
+        sys.argv = saved_argv
+        os.chdir(saved_cwd)
+        os.environ.clear()
+        os.environ.update(saved_env)
+        limits.LIMITS.clear()
+        limits.LIMITS.update(saved_limits)
+        warnings.formatwarning = saved_format
+    return subprocess.CompletedProcess(["skyroute", *argv], code, out.getvalue(), err.getvalue())
 
 
 def plan_with(name: str, problem, seed: int = 0, termination=BUDGET):

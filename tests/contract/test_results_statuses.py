@@ -8,13 +8,10 @@ refinement, by ``verify``.
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 
 import skyroute
 from skyroute.core.local import Bug2, PotentialFieldBug2, simulate
@@ -127,9 +124,7 @@ max_climb_deg = 20.0
 def test_cli_plan_table_shows_violations_and_penalty(tmp_path):
     # 8 m up over 2.8 m across: every lattice climb (45 deg and steeper) breaks the 20 deg limit.
     (tmp_path / "steep.toml").write_text(STEEP)
-    proc = subprocess.run([sys.executable, "-m", "skyroute.cli", "plan", "steep.toml", "--resolution", "1",
-                           "--out", "out"], capture_output=True, text=True, timeout=600, cwd=tmp_path,
-                          env={**os.environ, "COLUMNS": "200"})
+    proc = run_cli("plan", "steep.toml", "--resolution", "1", "--out", "out", cwd=tmp_path, env={"COLUMNS": "200"})
     assert proc.returncode == 0, proc.stderr
     assert "APPROXIMATE" in proc.stdout and "violates climb" in proc.stdout
     rows = {line.split("│")[1].strip(): line for line in proc.stdout.splitlines() if line.count("│") >= 4}

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 import tomllib
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 
 from skyroute.cli_tools import (
     DelayedStatus,
@@ -23,13 +21,8 @@ from skyroute.weights.judgments import load_judgments, weights_from_file
 BAD = EXAMPLES / "judgments_inconsistent.toml"
 
 
-def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "skyroute.cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
-
-
 def test_weights_stops_on_inconsistent_judgments_with_the_repair():
-    r = run("weights", BAD)
+    r = run_cli("weights", BAD)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
     err = " ".join(r.stderr.split())
@@ -42,7 +35,7 @@ def test_weights_stops_on_inconsistent_judgments_with_the_repair():
 
 
 def test_weights_accept_inconsistent_prints_the_weights():
-    r = run("weights", BAD, "--accept-inconsistent")
+    r = run_cli("weights", BAD, "--accept-inconsistent")
     assert r.returncode == 0
     assert "0.1376" in r.stdout and "inconsistent" in r.stdout
 
@@ -50,7 +43,7 @@ def test_weights_accept_inconsistent_prints_the_weights():
 def test_weights_repair_writes_a_consistent_file(tmp_path):
     src = tmp_path / "j.toml"
     shutil.copy(BAD, src)
-    r = run("weights", src, "--repair")
+    r = run_cli("weights", src, "--repair")
     assert r.returncode == 0, r.stderr
     fixed = tmp_path / "j.repaired.toml"
     assert fixed.is_file()
@@ -94,7 +87,7 @@ def test_judgment_text():
 
 
 def test_plan_with_inconsistent_weights_names_the_cli_step(tmp_path):
-    r = run("plan", EXAMPLES / "paper_2d.toml", "--weights", BAD, "--out", tmp_path)
+    r = run_cli("plan", EXAMPLES / "paper_2d.toml", "--weights", BAD, "--out", tmp_path)
     assert r.returncode == 2
     assert "suggest_repair()" not in r.stderr
     assert f"skyroute weights {BAD} --repair" in " ".join(r.stderr.split())
@@ -102,7 +95,7 @@ def test_plan_with_inconsistent_weights_names_the_cli_step(tmp_path):
 
 @pytest.mark.parametrize("command", [None, "plan", "weights", "simulate", "fly", "study", "export", "report", "validate"])
 def test_help_shows_flags_as_flags(command):
-    r = run(*([command] if command else []), "--help")
+    r = run_cli(*([command] if command else []), "--help")
     assert r.returncode == 0
     assert "<bool>" not in r.stdout
     assert "--help" in r.stdout

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 
 from skyroute.errors import ScenarioError
 from skyroute.studies import MAX_RUNS, load_study, read_results, run_study
@@ -46,11 +46,6 @@ def study_file(folder: Path, body: str, scenario: str = "paper_2d.toml") -> Path
     return path
 
 
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "skyroute.cli", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300)
-
-
 # ------------------------------------------------------------------------------ checked up front
 
 
@@ -68,7 +63,7 @@ def test_bad_options_fail_the_study_file_before_any_run(tmp_path, body, field):
     with pytest.raises(ScenarioError) as err:
         load_study(path)
     assert err.value.field == field and err.value.source == str(path)
-    proc = cli("study", str(path), "--out", str(tmp_path / "out"), "--serial", "--no-plot", cwd=tmp_path)
+    proc = run_cli("study", str(path), "--out", str(tmp_path / "out"), "--serial", "--no-plot", cwd=tmp_path)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and field in proc.stderr
     assert not (tmp_path / "out" / "results.csv").exists()  # nothing ran
 
@@ -87,20 +82,20 @@ def test_a_study_past_the_run_limit_is_refused_by_its_size(tmp_path):
 def test_errored_runs_exit_4_with_their_count_and_no_path_runs_do_not(tmp_path):
     # 1 mm on a 20 m world is 4e8 lattice points: every run raises inside (status ERROR).
     errored = study_file(tmp_path, "resolution = 0.001\nseeds = [0, 1]\n")
-    proc = cli("study", str(errored), "--out", str(tmp_path / "err"), "--serial", "--no-plot", cwd=tmp_path)
+    proc = run_cli("study", str(errored), "--out", str(tmp_path / "err"), "--serial", "--no-plot", cwd=tmp_path)
     assert proc.returncode == 4, proc.stderr
     # (each failed run also logs a warning line as it happens; the verdict is the last line)
     assert proc.stderr.strip().splitlines()[-1].startswith("error: 2 of 2 runs raised")
     rows = read_results(tmp_path / "err" / "results.csv")
     assert [r["status"] for r in rows] == ["ERROR", "ERROR"]
     # Resumed, nothing runs again, and the errors are still reported.
-    again = cli("study", str(errored), "--out", str(tmp_path / "err"), "--serial", "--no-plot", cwd=tmp_path)
+    again = run_cli("study", str(errored), "--out", str(tmp_path / "err"), "--serial", "--no-plot", cwd=tmp_path)
     assert again.returncode == 4 and "2 of 2 runs raised" in again.stderr
 
     walled = tmp_path / "walled"
     walled.mkdir()
     no_path = study_file(walled, "resolution = 0.5\n", scenario=WALLED_GOAL)
-    proc = cli("study", str(no_path), "--out", str(walled / "out"), "--serial", "--no-plot", cwd=walled)
+    proc = run_cli("study", str(no_path), "--out", str(walled / "out"), "--serial", "--no-plot", cwd=walled)
     assert proc.returncode == 0, proc.stderr
     assert "1 without path, 0 errors" in proc.stdout
     assert [r["status"] for r in read_results(walled / "out" / "results.csv")] == ["NO_PATH"]

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from collections import Counter
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -175,9 +173,7 @@ def test_problem_cache_builds_once():
 # ---- CLI -------------------------------------------------------------------------------------------------
 
 def _cli(*args, tmp_path):
-    return subprocess.run([sys.executable, "-c", "from skyroute.cli import main; main()", "plan",
-                           str(EXAMPLES / "paper_2d.toml"), "--resolution", "1", "--out", str(tmp_path), *args],
-                          capture_output=True, text=True, timeout=120)
+    return run_cli("plan", EXAMPLES / "paper_2d.toml", "--resolution", "1", "--out", tmp_path, *args)
 
 
 def test_cli_paper_heuristic_and_params(tmp_path):

@@ -4,12 +4,9 @@ of the edge share are in property/test_fence_properties.py, the paper_2d targets
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
-from conftest import unclipped_objective
+from conftest import run_cli, unclipped_objective
 
 import skyroute
 from skyroute.core.cost import CostModel
@@ -39,7 +36,7 @@ def test_bad_margin_is_a_typed_error_naming_the_field(bad):
 def test_bad_margin_on_the_cli_is_one_line_and_exit_2(tmp_path):
     f = tmp_path / "w.toml"
     f.write_text('[bounds]\nmin = [0, 0]\nmax = [10, 10]\nmargin = -1\n[start]\nposition = [1, 1]\n[goal]\nposition = [9, 9]\n')
-    proc = subprocess.run([sys.executable, "-m", "skyroute.cli", "validate", str(f)], capture_output=True, text=True, timeout=120)
+    proc = run_cli("validate", f)
     assert proc.returncode == 2
     out = (proc.stdout + proc.stderr).strip()
     assert "bounds.margin" in out and "Traceback" not in out and len(out.splitlines()) == 1

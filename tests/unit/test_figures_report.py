@@ -8,11 +8,10 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 
 import skyroute
 from skyroute.report import STUDY_COLUMNS, build_report, num
@@ -120,8 +119,7 @@ def study_folder(tmp_path_factory):
 
 
 def test_study_report_shows_outcomes_stability_and_failures(study_folder):
-    r = subprocess.run([sys.executable, "-m", "skyroute.cli", "report", str(study_folder)], capture_output=True,
-                       text=True, timeout=120)
+    r = run_cli("report", study_folder)
     assert r.returncode == 0, r.stderr
     text = (study_folder / "report.html").read_text()
     _strict_parse(text)
@@ -148,8 +146,7 @@ def test_number_formatting():
 
 
 def test_report_of_an_empty_folder_is_a_one_line_error(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "skyroute.cli", "report", str(tmp_path)], capture_output=True,
-                       text=True, timeout=120)
+    r = run_cli("report", tmp_path)
     assert r.returncode == 2 and r.stderr.startswith("error:") and "Traceback" not in r.stderr
 
 

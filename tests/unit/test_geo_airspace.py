@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pymap3d
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 from shapely.geometry import Point, shape
 
 from skyroute.errors import ScenarioError
@@ -149,8 +147,7 @@ def test_cli_prints_the_warning_as_one_line(tmp_path):
     f = tmp_path / "w.toml"
     f.write_text('[origin]\nlat = 47.0\nlon = 8.0\nalt_amsl = 500\n[bounds]\nmin = [-2500, -2500]\nmax = [2500, 2500]\n'
                  '[start]\nposition = [-2400, 2400]\n[goal]\nposition = [2400, -2400]\n[[airspace]]\nfile = "zones.geojson"\n')
-    proc = subprocess.run([sys.executable, "-c", "from skyroute.cli import main; main()", "validate", str(f)],
-                          capture_output=True, text=True)
+    proc = run_cli("validate", f)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("warning: zones.geojson: skipped 2 feature(s)")

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from conftest import run_cli
 from shapely.geometry import LineString, Point
 
 from skyroute.core.scenario import Vehicle
@@ -20,7 +19,6 @@ from skyroute.geo.mission_import import import_mission
 from skyroute.io import scenario_from_dict
 
 ORIGIN = Origin(47.0, 8.0, 500.0)
-CLI = [sys.executable, "-c", "from skyroute.cli import main; main()"]
 
 
 def world(kind="fixed_wing"):
@@ -169,7 +167,7 @@ def test_cli_export_formats_and_bad_input(tmp_path):
     s_file = tmp_path / "w.toml"
     s_file.write_text('[origin]\nlat = 47.0\nlon = 8.0\nalt_amsl = 500\n[bounds]\nmin = [0, 0, 0]\nmax = [1000, 1000, 500]\n'
                       '[start]\nposition = [10, 10, 100]\n[goal]\nposition = [990, 990, 100]\n')
-    proc = subprocess.run([*CLI, "plan", str(s_file), "--resolution", "100", "--out", str(tmp_path)], capture_output=True, text=True)
+    proc = run_cli("plan", s_file, "--resolution", "100", "--out", tmp_path)
     assert proc.returncode == 0, proc.stderr
     plan = json.loads((tmp_path / "plan.json").read_text())
     # Results keep ENU and add lat/lon/alt for every waypoint.
@@ -181,18 +179,17 @@ def test_cli_export_formats_and_bad_input(tmp_path):
     traj = tmp_path / "trajectory.json"
     traj.write_text(json.dumps({"status": "SUCCESS", "waypoints": [[10, 10, 100], [500, 500, 100], [990, 990, 100]], "scenario_file": str(s_file)}))
     for fmt, suffix in (("ardupilot", ".waypoints"), ("kml", ".kml"), ("qgc", ".plan")):
-        proc = subprocess.run([*CLI, "export", str(traj), "--format", fmt], capture_output=True, text=True)
+        proc = run_cli("export", traj, "--format", fmt)
         assert proc.returncode == 0, proc.stderr
         assert (tmp_path / f"trajectory{suffix}").is_file()
-    proc = subprocess.run([*CLI, "import", str(tmp_path / "trajectory.plan"), "--out", str(tmp_path / "again.toml")],
-                          capture_output=True, text=True)
+    proc = run_cli("import", tmp_path / "trajectory.plan", "--out", tmp_path / "again.toml")
     assert proc.returncode == 0, proc.stderr
     for args, words in ((["export", str(traj), "--max-spacing", "-5"], "--max-spacing"),
                         (["export", str(traj), "--format", "shp"], "format"),
                         (["export", str(traj), "--end", "loiter"], "end"),
                         (["import", str(traj), "--out", str(tmp_path / "x.toml")], "trajectory.json"),
                         (["import", str(s_file), "--out", str(tmp_path / "x.toml")], "w.toml")):
-        proc = subprocess.run([*CLI, *args], capture_output=True, text=True)
+        proc = run_cli(*args)
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and words in proc.stderr, (args, proc.stderr)
 
 

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
+from conftest import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -126,7 +124,6 @@ def test_cli_one_line_for_a_geodetic_position_without_origin(tmp_path):
     f = tmp_path / "w.toml"
     f.write_text('[bounds]\nmin = [0, 0, 0]\nmax = [100, 100, 100]\n[start]\ngeodetic = [47.4, 8.5, 10]\n'
                  '[goal]\nposition = [90, 90, 10]\n')
-    proc = subprocess.run([sys.executable, "-c", "from skyroute.cli import main; main()", "validate", str(f)],
-                          capture_output=True, text=True)
+    proc = run_cli("validate", f)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1
     assert "w.toml" in proc.stderr and "start.geodetic" in proc.stderr and "[origin]" in proc.stderr

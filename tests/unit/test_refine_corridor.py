@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -127,8 +125,7 @@ def test_bad_time_limit_names_the_option(bad):
 
 
 def test_cli_time_limit_zero_is_one_line_and_exit_2(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "skyroute.cli", "plan", str(EXAMPLES / "paper_2d.toml"), "--refine",
-                           "--time-limit", "0", "--out", str(tmp_path)], capture_output=True, text=True)
+    proc = run_cli("plan", EXAMPLES / "paper_2d.toml", "--refine", "--time-limit", "0", "--out", tmp_path)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--time-limit" in lines[0]

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_cli
 
 import skyroute
 from skyroute import ScenarioError
@@ -128,8 +126,7 @@ def test_cli_bad_bank_and_bad_heightmap_are_one_line_exit_2(tmp_path):
     z[0, 0] = np.nan
     (tmp_path / "hm.toml").write_text(tomli_w.dumps(_heightmap_world(tmp_path, x, y, z)))
     for name, needle in (("bank.toml", "vehicle.max_bank_deg"), ("hm.toml", "terrain.file")):
-        proc = subprocess.run([sys.executable, "-m", "skyroute.cli", "validate", str(tmp_path / name)],
-                              capture_output=True, text=True, timeout=120)
+        proc = run_cli("validate", tmp_path / name)
         lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
         assert proc.returncode == 2 and len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr, proc.stderr
 
