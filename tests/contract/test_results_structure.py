@@ -7,6 +7,7 @@ those under ``if TYPE_CHECKING:``), so a lazy import counts as much as an eager 
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -41,6 +42,7 @@ def _type_checking_nodes(tree: ast.AST) -> set[int]:
     return skip
 
 
+@functools.cache  # every check reads the same source: parse each module once per run
 def _imports(module: str) -> list[tuple[str, str | None]]:
     """(imported module, imported name or None) of every import in ``module`` that names a skyroute module."""
     path, is_pkg = MODULES[module]
@@ -66,6 +68,7 @@ def _imports(module: str) -> list[tuple[str, str | None]]:
     return out
 
 
+@functools.cache
 def _graph() -> dict[str, set[str]]:
     return {m: {t for t, _ in _imports(m) if t in MODULES and t != m} for m in MODULES}
 

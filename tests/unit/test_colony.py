@@ -80,12 +80,15 @@ def _attack_2d() -> Problem:
     return Problem.build(scenario_from_dict(data), resolution=1.0)
 
 
+_BUILT: dict = {}  # one Problem per world for the four walks on it below (building one takes up to a second)
+
+
 @pytest.mark.parametrize("make", [lambda: Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0),
                                   _attack_2d, _small_3d], ids=["paper_2d", "attack_course", "small_3d"])
 @pytest.mark.parametrize("distance", ["geodesic", "euclidean"])
 @pytest.mark.parametrize("tabulated", [True, False], ids=["tables", "per-step"])
 def test_incremental_ant_score_equals_cost_evaluate(make, distance, tabulated):
-    problem = make()
+    problem = _BUILT[make] if make in _BUILT else _BUILT.setdefault(make, make())
     planner = AntColony(distance=distance, turn_gain=0.0)  # heading-blind ants turn a lot: a harder check
     graph = ColonyGraph.of(problem)
     tau = np.ones(problem.lattice.n_nodes + 1)
@@ -156,6 +159,9 @@ def test_colony_is_within_tolerance_of_the_optimum_in_3d(name, paper_3d_coarse):
     optimum = LatticeSearch().plan(problem).cost.objective
     costs = [make_planner(name).plan(problem, seed=s).cost.objective for s in range(3)]
     assert np.median(costs) <= (1.0 + ACA_TOLERANCE) * optimum
+
+
+_BUILT: dict = {}  # one Problem per world for the four walks on it below (building one takes up to a second)
 
 
 @pytest.mark.parametrize("make", [lambda: Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0),

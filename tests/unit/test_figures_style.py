@@ -51,31 +51,34 @@ def _labels(world: str):
     return fig, ax, texts
 
 
-@pytest.mark.parametrize("world", WORLDS)
-def test_every_world_label_reads_on_its_tag(world):
-    fig, ax, texts = _labels(world)
-    try:
-        for t in texts:
-            patch = t.get_bbox_patch()
-            assert patch is not None, t.get_text()
-            bg = composite(patch.get_facecolor())
-            ratio = contrast_ratio(t.get_color(), bg)
-            assert ratio >= 4.5, f"{world}: {t.get_text()!r} at {ratio:.2f}:1"
-    finally:
+@pytest.fixture(scope="module")
+def labelled():
+    """``_labels(world)`` drawn once per world for both checks below, the figures closed at the end."""
+    drawn = {}
+    yield lambda world: drawn[world] if world in drawn else drawn.setdefault(world, _labels(world))
+    for fig, _, _ in drawn.values():
         plt.close(fig)
 
 
 @pytest.mark.parametrize("world", WORLDS)
-def test_world_labels_do_not_overlap(world):
-    fig, ax, texts = _labels(world)
-    try:
-        r = fig.canvas.get_renderer()
-        boxes = [t.get_bbox_patch().get_window_extent(r) for t in texts]
-        for i in range(len(boxes)):
-            for j in range(i + 1, len(boxes)):
-                assert not boxes[i].overlaps(boxes[j]), f"{world}: {texts[i].get_text()!r} over {texts[j].get_text()!r}"
-    finally:
-        plt.close(fig)
+def test_every_world_label_reads_on_its_tag(world, labelled):
+    fig, ax, texts = labelled(world)
+    for t in texts:
+        patch = t.get_bbox_patch()
+        assert patch is not None, t.get_text()
+        bg = composite(patch.get_facecolor())
+        ratio = contrast_ratio(t.get_color(), bg)
+        assert ratio >= 4.5, f"{world}: {t.get_text()!r} at {ratio:.2f}:1"
+
+
+@pytest.mark.parametrize("world", WORLDS)
+def test_world_labels_do_not_overlap(world, labelled):
+    fig, ax, texts = labelled(world)
+    r = fig.canvas.get_renderer()
+    boxes = [t.get_bbox_patch().get_window_extent(r) for t in texts]
+    for i in range(len(boxes)):
+        for j in range(i + 1, len(boxes)):
+            assert not boxes[i].overlaps(boxes[j]), f"{world}: {texts[i].get_text()!r} over {texts[j].get_text()!r}"
 
 
 def test_label_of_a_u_shape_sits_inside_it():
