@@ -84,7 +84,7 @@ def test_heightmap_agl_range_is_exact_over_1000_random_segments(seed, data):
         assert hi[k] <= dmax[k] + slack
 
 
-@settings(max_examples=60, deadline=None, derandomize=True)
+@settings(deadline=None, derandomize=True)
 @given(st.integers(0, 10_000))
 def test_hills_agl_lower_bound_is_never_above_the_truth(seed):
     rng = np.random.default_rng(seed)
@@ -133,7 +133,7 @@ def _check_verify_case(seed: int) -> None:
     assert v.altitude_min_m <= dmin + 1e-9
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 10_000))
 def test_verify_never_passes_a_segment_that_dips_below_the_floor(seed):
     """Whole-pipeline check (scenario, FCL world, verify) on random single-segment flights: every

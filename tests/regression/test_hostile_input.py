@@ -389,7 +389,7 @@ def scenarios(draw):
     return data
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=scenarios())
 def test_random_valid_scenarios_round_trip_through_every_format(data, tmp_path):
     from skyroute.io import scenario_from_dict

@@ -68,7 +68,7 @@ def planted(i: str, j: str, value: float) -> tuple[JudgmentMatrix, np.ndarray]:
 # --- exact references ---------------------------------------------------------------------------
 
 
-@settings(derandomize=True, max_examples=60, deadline=None)
+@settings(derandomize=True, deadline=None)
 @given(
     raw=st.integers(3, 10).flatmap(lambda n: st.lists(st.floats(1 / 3, 3), min_size=n, max_size=n)),
     method=st.sampled_from(["eigenvector", "geometric_mean"]),

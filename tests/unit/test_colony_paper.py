@@ -105,7 +105,7 @@ def test_walk_probability_matches_the_sampled_frequency():
 
 # ---- alternatives --------------------------------------------------------------------------------
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=7),
        st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=7),
        st.floats(0.0, 8.0))

@@ -268,7 +268,7 @@ def test_evaluate_batch_equals_evaluate_one_by_one():
 _simplex = st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=7, max_size=7).filter(lambda w: sum(w) > 1e-3)
 
 
-@settings(derandomize=True, max_examples=40, deadline=None)
+@settings(derandomize=True, deadline=None)
 @given(w1=_simplex, w2=_simplex, alpha=st.floats(0.0, 1.0), seed=st.integers(0, 3))
 def test_cost_is_linear_in_the_weights(w1, w2, alpha, seed):
     s, paths = _random_world_and_paths(seed)

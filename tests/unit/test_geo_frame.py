@@ -47,7 +47,7 @@ def test_positions_match_an_independent_ecef_conversion():
         assert np.allclose(got, enu_reference(*geo), atol=1e-6)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(deadline=None)
 @given(st.floats(-0.04, 0.04), st.floats(-0.05, 0.05), st.floats(400, 2400))
 def test_geodetic_enu_geodetic_round_trip_within_1_mm(dlat, dlon, alt):
     geo = [ORIGIN["lat"] + dlat, ORIGIN["lon"] + dlon, alt]

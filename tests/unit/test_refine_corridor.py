@@ -37,7 +37,7 @@ _SHAPES_2D = st.one_of(
 )
 
 
-@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(_SHAPES_2D, st.lists(st.floats(0, 20), min_size=4, max_size=4))
 # A segment ending at a diamond's centre: its SDF normal there is no face normal (found by hypothesis).
 @example({"type": "prism", "vertices": [[7.0, 6.0], [6.0, 7.0], [5.0, 6.0], [6.0, 5.0]]}, [0.0, 0.0, 6.0, 6.0])
