@@ -55,7 +55,7 @@ def test_unreachable_goal_returns_no_path_quickly(name):
     plan = plan_with(name, problem, termination=Termination(max_iterations=50))
     assert plan.status is Status.NO_PATH and not plan
     assert len(plan.waypoints) == 0 and plan.cost is None
-    # Quick because the disconnection is found before any colony iteration (the benchmarks time it).
+    # Quick because the disconnection is found before any colony iteration.
     assert plan.iterations == 0 and ("not connected" in plan.message or "not reachable" in plan.message)
 
 

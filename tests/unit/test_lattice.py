@@ -276,9 +276,9 @@ def test_length_only_optima_match_reference(name, res, want):
 def test_enclosed_goal_returns_no_path_fast():
     ring = [{"type": "box", "min": [x, y], "max": [x + 1, y + 1]} for x in range(10, 15) for y in range(10, 15) if x in (10, 14) or y in (10, 14)]
     s = world([0, 0], [20, 20], [1, 1], [12.5, 12.5], obstacles=ring)
-    plan = skyroute.plan(s, resolution=0.5)  # (how fast: the benchmarks time it)
+    plan = skyroute.plan(s, resolution=0.5)
     assert plan.status is Status.NO_PATH and not plan and len(plan.waypoints) == 0 and plan.cost is None
-    assert "not reachable" in plan.message
+    assert "not reachable" in plan.message  # fast: the reachability check refuses it before any search
     s3 = world([0, 0, 0], [10, 10, 10], [1, 1, 1], [5, 5, 5], obstacles=[{"type": "annulus", "center": [5, 5], "r_inner": 1, "r_outer": 2.5}],
                no_fly=[{"type": "box", "min": [2, 2, 7], "max": [8, 8, 8]}, {"type": "box", "min": [2, 2, 0], "max": [8, 8, 2.5]}])
     assert skyroute.plan(s3, resolution=1.0).status is Status.NO_PATH
