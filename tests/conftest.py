@@ -25,8 +25,8 @@ EXAMPLES = ROOT / "examples"
 BUDGET = Termination(max_iterations=12)  # small: neither the planner contract nor the colony tests need converged colonies
 
 # "default" keeps the plain `python -m pytest` run short; "thorough" (HYPOTHESIS_PROFILE=thorough) is the
-# long search. Tests that set their own max_examples keep it under either profile: they are the ones
-# whose examples are expensive (a plan or a refinement each).
+# long search. Tests that set their own max_examples keep it under either profile: those whose examples
+# are expensive (a plan or a refinement each) or whose count is what the test states.
 settings.register_profile("default", max_examples=25, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("thorough", max_examples=500, deadline=None,
@@ -52,7 +52,7 @@ def run_cli(*args, cwd: Path | str | None = None, env: dict | None = None) -> su
     """``skyroute ARGS`` through the real entry point (``skyroute.cli.main``), exit code and both streams.
 
     In this process rather than a child: a fresh interpreter spends about a second importing skyroute,
-    which over the suite's CLI calls was a third of the default run. What a child would start with is
+    which over the suite's ~60 CLI calls was a large share of the default run. What a child would start with is
     restored around the call: the working folder, the environment and limits (``--max-*`` options set
     both), Python's default warning filters and plain ``showwarning`` (pytest records warnings, a child
     prints them on stderr, which the tests read). Signals, memory caps and import side effects still
