@@ -15,6 +15,7 @@ import resource
 import subprocess
 import sys
 import tracemalloc
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -166,7 +167,7 @@ def fresh_limits(monkeypatch):
 
 def run_in_process(argv: list[str], capsys) -> tuple[int, str, int]:
     """(exit code, stderr, tracemalloc peak bytes) of ``skyroute ARGV`` through the real entry point."""
-    old = sys.argv
+    old, fmt = sys.argv, warnings.formatwarning  # main() sets a one-line warning format for its process
     sys.argv = ["skyroute", *argv]
     tracemalloc.start()
     try:
@@ -177,7 +178,7 @@ def run_in_process(argv: list[str], capsys) -> tuple[int, str, int]:
     finally:
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-        sys.argv = old
+        sys.argv, warnings.formatwarning = old, fmt
     return code, capsys.readouterr().err, peak
 
 
