@@ -4,10 +4,9 @@ flight figure's legend and colours, markers outside a zoomed panel."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 from matplotlib.text import Annotation
 
 from skyroute.core.geometry import outline_xy
@@ -15,8 +14,6 @@ from skyroute.io import load_scenario
 from skyroute.viz.side import draw_side
 from skyroute.viz.style import PLAN, TRAJECTORY, new_figure, plt
 from skyroute.viz.world import draw_route, draw_world, drawn_points, spread_labels
-
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
 def _covered(box, pts: np.ndarray) -> int:
