@@ -17,8 +17,8 @@ import skyroute
 from skyroute import Weights
 from skyroute.errors import InfeasibleError
 from skyroute.io import scenario_from_dict
-from skyroute.refine.pipeline import RefineStatus
 from skyroute.refine.resample import min_spacing, prune, resample
+from skyroute.refine.result import RefineStatus
 from skyroute.refine.smooth import smooth
 from skyroute.refine.verify import dense_samples, verify
 

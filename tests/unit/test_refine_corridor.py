@@ -14,7 +14,7 @@ import skyroute
 from skyroute.core.geometry import Box, Circle, Cone, Prism, Sphere
 from skyroute.io import scenario_from_dict
 from skyroute.refine.corridor import Corridor, convex_pieces, nearest_on_segments
-from skyroute.refine.pipeline import RefineStatus
+from skyroute.refine.result import RefineStatus
 
 LENGTH_ONLY = skyroute.Weights(length=1)
 

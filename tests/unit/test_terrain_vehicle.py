@@ -14,7 +14,7 @@ from skyroute import ScenarioError
 from skyroute.core.vehicle import GRAVITY
 from skyroute.export import Origin, to_geojson
 from skyroute.io import scenario_from_dict
-from skyroute.refine.pipeline import timestamps
+from skyroute.refine.result import timestamps
 from skyroute.refine.verify import verify
 
 BASE3 = {"bounds": {"min": [0, 0, 0], "max": [1000, 1000, 500]}, "start": {"position": [10, 10, 100]},

@@ -193,7 +193,7 @@ def _global_trajectory(scenario: Scenario, name: str, weights, seed: int, resolu
 
 
 def _check_trajectory(traj: Any, scenario: Scenario) -> None:
-    from ..refine.pipeline import Trajectory
+    from ..refine.result import Trajectory
 
     if not isinstance(traj, Trajectory):
         raise TypeError(f"trajectory must be a skyroute.refine Trajectory or None; got {type(traj).__name__}")

@@ -8,12 +8,13 @@ on first use only.
 
 from __future__ import annotations
 
-# Results and the verifier load no numerical backend (casadi and osqp load inside ``refine`` only).
-from .pipeline import RefineStatus as RefineStatus
-from .pipeline import SolveReport as SolveReport
-from .pipeline import StageRecord as StageRecord
-from .pipeline import Trajectory as Trajectory
 from .pipeline import refine as refine
+
+# Results and the verifier load no numerical backend (casadi and osqp load inside ``refine`` only).
+from .result import RefineStatus as RefineStatus
+from .result import SolveReport as SolveReport
+from .result import StageRecord as StageRecord
+from .result import Trajectory as Trajectory
 from .verify import Tolerances as Tolerances
 from .verify import Verification as Verification
 

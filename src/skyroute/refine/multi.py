@@ -24,7 +24,8 @@ from ..core.params import Interval, check_option
 from ..core.plan import Plan, Termination
 from ..core.planners import make_planner
 from ..core.planners.routes import distinct_routes
-from .pipeline import Trajectory, refine
+from .pipeline import refine
+from .result import Trajectory
 
 MAX_ROUTES = 4
 SCREEN = 1.25

@@ -13,19 +13,16 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 
-from ..core.cost import CostBreakdown
 from ..core.geometry import path_length
 from ..core.plan import Plan
 from ..core.scenario import Scenario
-from ..core.status import ResultStatus, SolverStats
-from ..encoding import to_jsonable
 from ..errors import InfeasibleError, SolverError
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
-from .verify import Tolerances, Verification, angle_diff_deg, climb_angles_deg, course_deg, verify
+from .result import STAGE_FALLBACK, RefineStatus, SolveReport, StageRecord, Trajectory, timestamps
+from .verify import Tolerances, climb_angles_deg, course_deg, verify
 
 STAGES: tuple[str, ...] = ("resample", "smooth", "nlp")
 DEFAULT_WAYPOINTS = {2: 40, 3: 60}
@@ -37,184 +34,6 @@ MAX_ROUNDS = 30
 """Bound on corridor rounds (IPOPT solves); the loop normally converges in a handful."""
 TIME_LIMIT_S = 10.0
 """Default wall-time budget of one ``refine`` call (s), model build included."""
-
-
-class RefineStatus(ResultStatus):
-    """Outcome of :func:`refine`. SUCCESS and FALLBACK_* carry a verified trajectory (``bool`` is True)."""
-
-    SUCCESS = "SUCCESS"
-    FALLBACK_SMOOTH = "FALLBACK_SMOOTH"
-    FALLBACK_RESAMPLED = "FALLBACK_RESAMPLED"
-    FALLBACK_DISCRETE = "FALLBACK_DISCRETE"
-    INFEASIBLE = "INFEASIBLE"
-    FAILED = "FAILED"
-
-
-_FALLBACK = {"smooth": RefineStatus.FALLBACK_SMOOTH, "resample": RefineStatus.FALLBACK_RESAMPLED,
-             "discrete": RefineStatus.FALLBACK_DISCRETE}
-
-
-@dataclass(frozen=True)
-class StageRecord:
-    """One stage's path: name, waypoints (m), cost, message, time (s) and its verification.
-
-    Earlier stages are verified only when needed (the NLP result did not verify and a fallback is
-    chosen); ``verification`` is None for a stage that was never checked.
-    """
-
-    name: str
-    waypoints: np.ndarray
-    cost: CostBreakdown
-    message: str = ""
-    time_s: float = 0.0
-    verification: Verification | None = None
-
-    def to_dict(self) -> dict:
-        v = self.verification
-        return {"stage": self.name, "verified": None if v is None else v.ok, "length": _length(self.waypoints),
-                "objective": self.cost.objective, "failures": [] if v is None else list(v.failures),
-                "message": self.message, "time_s": self.time_s}
-
-
-@dataclass(frozen=True)
-class SolveReport:
-    """How refinement went.
-
-    Attributes
-    ----------
-    status : RefineStatus
-    message : str
-        Why this status: the stage used, the NLP's outcome, the binding constraint when infeasible.
-    backend : str
-        Backend of the stage the waypoints come from (``ipopt``, ``osqp``, ``none``).
-    iterations : int
-        IPOPT iterations over all rounds (0 when the NLP did not run).
-    solve_time_s : float
-        IPOPT wall time over all rounds (s).
-    wall_time_s : float
-        Whole ``refine`` call (s), building included.
-    rounds : int
-        NLP solves (each re-linearises the FCL cuts).
-    cost_before, cost_after : CostBreakdown
-        The plan's and the trajectory's cost under the plan's CostModel, per term.
-    violations : dict
-        ``cost_after.violations``.
-    min_clearance : float
-        From the trajectory's verification (m).
-    binding : str or None
-        The binding constraint when INFEASIBLE (or when the NLP failed).
-    stages : tuple of StageRecord
-    extra : dict
-        Raw IPOPT statistics and model sizes; passed through unchanged, **no stability guaranteed**.
-    """
-
-    status: RefineStatus
-    message: str
-    backend: str
-    iterations: int
-    solve_time_s: float
-    wall_time_s: float
-    rounds: int
-    cost_before: CostBreakdown
-    cost_after: CostBreakdown
-    violations: dict
-    min_clearance: float
-    binding: str | None = None
-    stages: tuple[StageRecord, ...] = ()
-    extra: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A refined path with its timing and the report of how it was made.
-
-    Attributes
-    ----------
-    waypoints : (N, dim) float array, m (ENU)
-    times : (N,) float array, s from the start, flown at constant airspeed ``vehicle.speed`` (a verified
-        trajectory keeps every climb within ``vehicle.max_climb_rate`` at that speed); ``flight_time_s`` is the last
-    courses_deg : (N-1,) float array, course of each segment (deg clockwise from north)
-    climb_deg : (N-1,) float array, flight-path angle of each segment (deg, up positive; 0 in 2D)
-    report : SolveReport
-    verification : Verification of ``waypoints``
-    stage : str, the stage the waypoints come from (``nlp``, ``smooth``, ``resample``, ``discrete``)
-    plan : the Plan refined
-    """
-
-    waypoints: np.ndarray
-    times: np.ndarray
-    courses_deg: np.ndarray
-    climb_deg: np.ndarray
-    report: SolveReport
-    verification: Verification
-    stage: str
-    plan: Plan = field(repr=False, compare=False, default=None)
-
-    def __post_init__(self) -> None:
-        # The one guard behind every status refine can give: a usable status needs a verified path.
-        if self.report.status and not self.verification.ok:
-            first = self.verification.failures[0] if self.verification.failures else "verification failed"
-            object.__setattr__(self, "report", replace(self.report, status=RefineStatus.FAILED,
-                                                       message=f"{self.report.message}; unverified: {first}"))
-
-    @property
-    def status(self) -> RefineStatus:
-        return self.report.status
-
-    @property
-    def stats(self) -> SolverStats:
-        """Backend, model build and verification time (setup, s), IPOPT time (s), IPOPT iterations, raw extras."""
-        r = self.report
-        return SolverStats(r.backend, max(0.0, float(r.wall_time_s - r.solve_time_s)), float(r.solve_time_s),
-                           int(r.iterations), r.extra)
-
-    @property
-    def length(self) -> float:
-        """Path length (m)."""
-        return _length(self.waypoints)
-
-    @property
-    def flight_time_s(self) -> float:
-        """Time (s) from the start to the goal at ``vehicle.speed``."""
-        return float(self.times[-1]) if len(self.times) else 0.0
-
-    def __bool__(self) -> bool:
-        return bool(self.report.status)
-
-    def to_dict(self) -> dict:
-        """``trajectory.json`` (DESIGN.md "Results on disk"): the plan's fields, then the refined ones."""
-        d = self.plan.to_dict() if self.plan is not None else {}
-        r = self.report
-        d.update({
-            "plan_status": d.get("status"),
-            "status": r.status.value,
-            "message": r.message,
-            "waypoints": self.waypoints.tolist(),
-            "length": self.length,
-            "cost": r.cost_after.to_dict(),
-            "cost_before": r.cost_before.to_dict(),
-            "times": self.times.tolist(),
-            "flight_time_s": self.flight_time_s,
-            "courses_deg": self.courses_deg.tolist(),
-            "climb_deg": self.climb_deg.tolist(),
-            "solve": {"status": r.status.value, "stage": self.stage, "backend": r.backend, "iterations": r.iterations,
-                      "time": r.solve_time_s, "wall_time_s": r.wall_time_s, "rounds": r.rounds,
-                      "binding": r.binding, "message": r.message},
-            "verification": self.verification.to_dict(),
-            "stages": [s.to_dict() for s in r.stages],
-        })
-        return to_jsonable(d)
-
-
-def timestamps(path: np.ndarray, speed: float) -> np.ndarray:
-    """Time (s) at each waypoint of ``path`` (N, dim) m flown at constant airspeed ``speed`` (m/s)."""
-    seg = np.diff(np.asarray(path, float), axis=0)
-    return np.r_[0.0, np.cumsum(np.linalg.norm(seg, axis=1))] / float(speed)
-
-
-def _length(p: np.ndarray) -> float:
-    p = np.asarray(p, float)
-    return path_length(p)
 
 
 def default_margin(scenario: Scenario) -> float:
@@ -344,7 +163,6 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     """
     t_start = time.perf_counter()
     stages = _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
-    deadline = t_start + float(time_limit)
     problem = getattr(plan, "problem", None)
     if problem is None:
         raise SolverError("the plan has no problem attached (scenario, world, cost); plan it with skyroute.plan()")
@@ -352,92 +170,144 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     if not has_path and not cold_start:
         raise InfeasibleError(f"the plan has no path to refine (status {plan.status.value}: {plan.message}); "
                               f"plan with a finer resolution, or pass cold_start=True")
-    scenario, world, cost = problem.scenario, problem.world, problem.cost
-    margin = default_margin(scenario) if margin is None else float(margin)
-    tol = tolerances or Tolerances()
-    records: list[StageRecord] = []
-
-    def record(name, path, message="", t0=None):
-        path = np.asarray(path, float)
-        rec = StageRecord(name, path, cost.evaluate(path), message, 0.0 if t0 is None else time.perf_counter() - t0)
-        records.append(rec)
-        return rec
-
+    scenario = problem.scenario
+    run = _Run(problem, default_margin(scenario) if margin is None else float(margin), tolerances or Tolerances(),
+               t_start + float(time_limit), progress)
     if has_path:
-        record("discrete", plan.waypoints, f"{plan.planner} plan")
-    cost_before = records[0].cost if records else cost.evaluate(straight_line(scenario, 2))
+        run.record("discrete", plan.waypoints, f"{plan.planner} plan")
+    cost_before = run.records[0].cost if run.records else run.cost.evaluate(straight_line(scenario, 2))
 
     s_min = min_spacing(scenario)
-    d_h = float(np.linalg.norm(scenario.goal_point[:2] - scenario.start_point[:2]))
     n = n_waypoints or DEFAULT_WAYPOINTS[scenario.dim]
     if s_min > 0:  # N - 1 segments of at least s_min must fit comfortably in the start-goal distance
+        d_h = float(np.linalg.norm(scenario.goal_point[:2] - scenario.start_point[:2]))
         n = max(3, min(n, int(0.8 * d_h / s_min) + 1))
+    start_path = straight_line(scenario, n) if cold_start else run.start_path(plan.waypoints, n, s_min, stages)
 
-    start_path = None
-    if not cold_start:
+    ref_len = path_length(start_path)
+    l_min = max(s_min, 0.01 * ref_len / (n - 1))
+    nlp = _NlpOutcome()
+    reason = precheck(scenario, l_min)
+    if reason is not None:
+        nlp.infeasible, nlp.binding, nlp.message = True, reason, f"infeasible request: {reason}"
+    elif "nlp" in stages:
+        second = resample_uniform(plan.waypoints, n) if has_path and not cold_start else None
+        nlp = run.nlp(start_path, second, n, l_min, max(3.0 * ref_len / (n - 1), 1.5 * l_min), ipopt_options,
+                      max_rounds, cold_start)
+    else:
+        nlp.message = "the nlp stage was not requested"
+
+    chosen, status, message = _choose(run.records, run.check, nlp.message, nlp.infeasible, nlp.binding,
+                                      reason is not None)
+    p = chosen.waypoints
+    seg = np.diff(p, axis=0)
+    report = SolveReport(
+        status=status, message=message, backend={"nlp": "ipopt", "smooth": "osqp"}.get(chosen.name, "none"),
+        iterations=nlp.iterations, solve_time_s=nlp.solve_time_s, wall_time_s=time.perf_counter() - t_start,
+        rounds=nlp.rounds, cost_before=cost_before, cost_after=chosen.cost, violations=dict(chosen.cost.violations),
+        min_clearance=chosen.verification.min_clearance, binding=nlp.binding if not status else None,
+        stages=tuple(run.records), extra=nlp.extra,
+    )
+    return Trajectory(p, timestamps(p, scenario.vehicle.speed), course_deg(seg) if len(seg) else np.zeros(0),
+                      climb_angles_deg(p), report, chosen.verification, chosen.name, plan)
+
+
+@dataclass
+class _NlpOutcome:
+    """What the NLP stage hands to the choice of the returned stage and to the report."""
+
+    message: str = ""
+    binding: str | None = None
+    infeasible: bool = False
+    iterations: int = 0
+    solve_time_s: float = 0.0
+    rounds: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class _Run:
+    """One ``refine`` call's context: the problem, margin, tolerances, deadline and the stage records."""
+
+    def __init__(self, problem, margin: float, tol: Tolerances, deadline: float, progress):
+        self.scenario, self.world, self.cost = problem.scenario, problem.world, problem.cost
+        self.margin, self.tol, self.deadline, self.progress = margin, tol, deadline, progress
+        self.records: list[StageRecord] = []
+
+    def record(self, name: str, path, message: str = "", t0: float | None = None) -> StageRecord:
+        path = np.asarray(path, float)
+        rec = StageRecord(name, path, self.cost.evaluate(path), message, 0.0 if t0 is None else time.perf_counter() - t0)
+        self.records.append(rec)
+        return rec
+
+    def check(self, rec: StageRecord) -> StageRecord:
+        """``rec`` verified (once; the record is replaced by its verified copy)."""
+        if rec.verification is None:
+            rec = replace(rec, verification=verify(self.scenario, rec.waypoints, self.world, self.tol))
+            self.records[next(i for i, r in enumerate(self.records) if r.name == rec.name)] = rec
+        return rec
+
+    def start_path(self, waypoints: np.ndarray, n: int, s_min: float, stages: tuple[str, ...]) -> np.ndarray:
+        """The NLP's start: the plan pruned, given its courses, resampled to ``n`` and smoothed (QP)."""
+        world, cost, margin = self.world, self.cost, self.margin
         t0 = time.perf_counter()
-        pruned = prune(plan.waypoints, world, margin=2.0 * margin, cost=cost)
+        pruned = prune(waypoints, world, margin=2.0 * margin, cost=cost)
         if len(pruned) > n // 2:  # the cost-aware shortcuts kept too many corners for N waypoints
-            pruned = prune(plan.waypoints, world, margin=2.0 * margin)
-        lead = max(s_min, _length(pruned) / (n - 1))
+            pruned = prune(waypoints, world, margin=2.0 * margin)
+        lead = max(s_min, path_length(pruned) / (n - 1))
         pruned = with_courses(pruned, world, lead=lead, margin=2.0 * margin)
         resampled = resample(pruned, n, min_spacing=s_min)
         if len(resampled) != n:  # more corners than N: N points evenly along the path (the NLP keeps N)
             resampled = resample_uniform(pruned, n)
-        record("resample", resampled, f"pruned to {len(pruned)} vertices, {n} waypoints", t0)
-        start_path = resampled
-        if "smooth" in stages:
-            from .smooth import smooth
+        self.record("resample", resampled, f"pruned to {len(pruned)} vertices, {n} waypoints", t0)
+        if "smooth" not in stages:
+            return resampled
+        from .smooth import smooth
 
-            t0 = time.perf_counter()
-            sm = smooth(scenario, resampled, margin=margin)
-            if sm.ok:
-                rec = record("smooth", sm.waypoints, f"OSQP: {sm.status}, {sm.iterations} iterations", t0)
-                # Smoothing is geometric: where the weights keep the plan away from shapes on purpose it
-                # can raise the cost, and the NLP then starts in a worse basin than the resampled plan's.
-                if rec.cost.total <= records[-2].cost.total:
-                    start_path = sm.waypoints
-    else:
-        start_path = straight_line(scenario, n)
+        t0 = time.perf_counter()
+        sm = smooth(self.scenario, resampled, margin=margin)
+        if not sm.ok:
+            return resampled
+        rec = self.record("smooth", sm.waypoints, f"OSQP: {sm.status}, {sm.iterations} iterations", t0)
+        # Smoothing is geometric: where the weights keep the plan away from shapes on purpose it can
+        # raise the cost, and the NLP then starts in a worse basin than the resampled plan's.
+        return sm.waypoints if rec.cost.total <= self.records[-2].cost.total else resampled
 
-    ref_len = _length(start_path)
-    l_min = max(s_min, 0.01 * ref_len / (n - 1))
-    l_max = max(3.0 * ref_len / (n - 1), 1.5 * l_min)
-    nlp_message, binding, infeasible = "", None, False
-    iterations, solve_time, rounds, extra = 0, 0.0, 0, {}
-    reason = precheck(scenario, l_min)
-    if reason is not None:
-        infeasible, binding = True, reason
-        nlp_message = f"infeasible request: {reason}"
-    elif "nlp" in stages:
+    def nlp(self, start_path: np.ndarray, second: np.ndarray | None, n: int, l_min: float, l_max: float,
+            ipopt_options: dict | None, max_rounds: int, cold_start: bool) -> _NlpOutcome:
+        """The corridor NLP from ``start_path`` (and from ``second`` when the first start ends above the
+        plan's cost or unverified); records the ``nlp`` stage."""
         from .loop import Setup, optimise
         from .model import is_cached
 
+        scenario, world, cost, margin = self.scenario, self.world, self.cost, self.margin
         t0 = time.perf_counter()
+        ref_len = path_length(start_path)
         # The corridor holds planes for pieces within reach of each segment: those the ramps see
         # (within `influence`) and those a segment can meet while its waypoints slide.
         ramps = cost.weights.obstacle > 0 or cost.weights.no_fly > 0
         reach = (cost.influence if ramps else 0.0) + REACH_SPACINGS * ref_len / (n - 1) + margin
         setup = Setup(scenario, cost, n, margin=margin, l_min=l_min, l_max=l_max, ref_length=ref_len,
                       ipopt_options=ipopt_options)
-        _progress(progress, "nlp", "building the model" if not is_cached(setup.key) else "re-using the cached model")
+        _progress(self.progress, "nlp", "building the model" if not is_cached(setup.key) else "re-using the cached model")
+
         def run(path, what):
-            _progress(progress, "nlp", f"from {what}")
+            _progress(self.progress, "nlp", f"from {what}")
             try:
-                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, deadline=deadline,
-                                tolerances=tol, on_round=lambda r, msg: _progress(progress, "nlp", msg))
+                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, deadline=self.deadline,
+                                tolerances=self.tol, on_round=lambda r, msg: _progress(self.progress, "nlp", msg))
             except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
                 raise SolverError(f"IPOPT failed to run: {exc}") from exc
 
         out = run(start_path, "the smoothed plan")
         iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
-        plan_cost = records[0].cost.objective if records and records[0].name == "discrete" else math.inf
+        first = self.records[0] if self.records else None
+        plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
         out_cost = cost.evaluate(out.waypoints).objective
-        if has_path and not cold_start and time.perf_counter() < deadline and (not out.verified or out_cost > plan_cost):
+        if second is not None and time.perf_counter() < self.deadline and (not out.verified or out_cost > plan_cost):
             # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
             # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
             # resampled evenly, stays in that basin.
-            alt = run(resample_uniform(plan.waypoints, n), "the plan resampled evenly (second start)")
+            alt = run(second, "the plan resampled evenly (second start)")
             iterations, solve_time, rounds = iterations + alt.iterations, solve_time + alt.solve_time_s, rounds + alt.rounds
             if alt.verified and (not out.verified or cost.evaluate(alt.waypoints).objective < out_cost):
                 alt.message += (f" (second start: the plan resampled evenly; both starts took {rounds} rounds, "
@@ -449,39 +319,15 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
                  "pinned": out.pinned,
                  "note": "raw IPOPT statistics, passed through unchanged; no stability guaranteed"}
-        nlp_message = out.message
-        binding = out.binding
-        # IPOPT's local infeasibility counts as evidence only from a warm start: from the straight line it
-        # mostly means the start was poor (the same world often solves warm).
-        infeasible = out.infeasible and not cold_start
-        verification = out.verification if out.verification is not None else verify(scenario, out.waypoints, world, tol)
+        verification = out.verification if out.verification is not None else verify(scenario, out.waypoints, world, self.tol)
         if not out.verified and verification.ok:  # an unconverged iterate is not used even if it verifies
             verification = replace(verification, ok=False, failures=(*verification.failures, out.message))
-        rec = StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), nlp_message, time.perf_counter() - t0,
-                          verification)
-        records.append(rec)
-    else:
-        nlp_message = "the nlp stage was not requested"
-
-    def check(rec: StageRecord) -> StageRecord:
-        if rec.verification is None:
-            rec = replace(rec, verification=verify(scenario, rec.waypoints, world, tol))
-            records[records.index(next(r for r in records if r.name == rec.name))] = rec
-        return rec
-
-    chosen, status, message = _choose(records, check, nlp_message, infeasible, binding, reason is not None)
-    p = chosen.waypoints
-    seg = np.diff(p, axis=0)
-    times = timestamps(p, scenario.vehicle.speed)
-    report = SolveReport(
-        status=status, message=message, backend={"nlp": "ipopt", "smooth": "osqp"}.get(chosen.name, "none"),
-        iterations=iterations, solve_time_s=solve_time, wall_time_s=time.perf_counter() - t_start, rounds=rounds,
-        cost_before=cost_before, cost_after=chosen.cost, violations=dict(chosen.cost.violations),
-        min_clearance=chosen.verification.min_clearance, binding=binding if not status else None,
-        stages=tuple(records), extra=extra,
-    )
-    return Trajectory(p, times, course_deg(seg) if len(seg) else np.zeros(0), climb_angles_deg(p), report,
-                      chosen.verification, chosen.name, plan)
+        self.records.append(StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), out.message,
+                                        time.perf_counter() - t0, verification))
+        # IPOPT's local infeasibility counts as evidence only from a warm start: from the straight line it
+        # mostly means the start was poor (the same world often solves warm).
+        return _NlpOutcome(out.message, out.binding, out.infeasible and not cold_start, iterations, solve_time,
+                           rounds, extra)
 
 
 def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: bool, binding: str | None,
@@ -498,7 +344,7 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
                     and r.cost.objective < last.cost.objective - 1e-9 * max(1.0, abs(last.cost.objective))]:
             rec = check(rec)
             if rec.verification.ok:
-                return rec, _FALLBACK[rec.name], (f"{nlp_message}; its weighted cost {last.cost.objective:.6g} is above "
+                return rec, STAGE_FALLBACK[rec.name], (f"{nlp_message}; its weighted cost {last.cost.objective:.6g} is above "
                                                   f"the {rec.name} path's {rec.cost.objective:.6g}, which is returned instead")
         return last, RefineStatus.SUCCESS, nlp_message
     if not request_infeasible:  # an infeasible request: no stage can pass, so none is checked
@@ -506,7 +352,7 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
             rec = check(rec)
             if rec.verification.ok:
                 why = nlp_message or "the NLP did not run"
-                return rec, _FALLBACK[rec.name], f"{why}; returning the verified {rec.name} path instead"
+                return rec, STAGE_FALLBACK[rec.name], f"{why}; returning the verified {rec.name} path instead"
     last = check(records[-1])
     if infeasible:
         text = nlp_message if binding is None or binding in nlp_message else f"{nlp_message}; binding constraint: {binding}"
@@ -516,6 +362,4 @@ def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: boo
                                        f"(last: {last.name}: {failures})")
 
 
-# Re-exported for callers who format angles like the report does.
-__all__ = ["refine", "Trajectory", "SolveReport", "RefineStatus", "StageRecord", "precheck", "default_margin",
-           "angle_diff_deg", "timestamps"]
+__all__ = ["refine", "precheck", "default_margin", "check_options"]
