@@ -56,8 +56,8 @@ from typing import Any
 
 import numpy as np
 
-_EPS = 1e-12  # squared-length smoothing (scaled units): keeps sqrt differentiable at 0
-_BETA = 20.0  # sharpness of softplus in the ramps (units of the ramp, which runs 0..1)
+from .segment import EPS, block_assembly, segment_functions, terrain_function
+
 _CACHE: OrderedDict[ModelKey, RefineNLP] = OrderedDict()
 _CACHE_SIZE = 8
 
@@ -92,10 +92,6 @@ WARM_OPTIONS: dict[str, Any] = {
 iterate is already near a KKT point of a problem that changed only in its planes, and re-centring it
 (IPOPT's default mu_init = 0.1 and bound push) cost 100-300 iterations a round, against 10-40 warm."""
 
-RAMP_SLOTS = 1
-"""The obstacle and no-fly ramps see a segment's nearest pieces only (slots are ordered by distance);
-the farther ones contribute little and cost most of the objective's evaluation."""
-
 TERM_ORDER = ("length", "turn", "altitude", "threat", "obstacle", "no_fly")
 """Objective coefficients in parameter order (attack is a constraint here, not a cost)."""
 
@@ -127,11 +123,6 @@ class Solution:
     iterations: int
     time_s: float
     stats: dict
-
-
-def _softplus(ca, x):
-    """Smooth max(x, 0) with width 1 / _BETA; the fmax/fabs kinks cancel, the sum is smooth."""
-    return ca.fmax(x, 0) + ca.log(1 + ca.exp(-_BETA * ca.fabs(x))) / _BETA
 
 
 class _Layout:
@@ -230,8 +221,8 @@ class RefineNLP:
         self.parameters = par
         P = ca.vertcat(*[sym[name] for name in par.slices])
 
-        fns = _segment_functions(ca, key)
-        terrain_fn = _terrain_function(ca, key)
+        fns = segment_functions(ca, key)
+        terrain_fn = terrain_function(ca, key)
         X = ca.MX.sym("x", dim, n)
         tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
         xvec = ca.vertcat(ca.vec(X), tau)
@@ -240,7 +231,7 @@ class RefineNLP:
         U = X[:, 1:] - X[:, :-1]  # scaled segments
         Hx, Hy = U[0, :], U[1, :]
         h2 = Hx**2 + Hy**2
-        hn = ca.sqrt(h2 + _EPS)
+        hn = ca.sqrt(h2 + EPS)
         common = ca.vertcat(S, coef[0], coef[2:6], margin, influence, cruise, base, reg * m / L0**2,
                             threats, hills, fence)
         PL, RW = ca.reshape(planes, K * (dim + 1), m), ca.reshape(ramp_w, 2 * K, m)
@@ -306,7 +297,7 @@ class RefineNLP:
             alt = rows.slices["altitude"]
             lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
         HS = fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
-        sp_seg, assemble = _block_assembly(dim, n, xvec.numel())
+        sp_seg, assemble = block_assembly(dim, n, xvec.numel())
         H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
         keep = [i for name, sl in rows.slices.items() if not name.startswith("planes") for i in range(sl.start, sl.stop)
                 if not (name == "altitude" and i >= sl.start + n_alt)]
@@ -356,127 +347,6 @@ class RefineNLP:
         plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
         return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
                         float(sol["f"]), status, success, int(stats.get("iter_count", 0)), elapsed, plain)
-
-
-def _block_assembly(dim: int, n: int, nx: int):
-    """Sparsity of the upper triangle of the waypoint Hessian and the 0/1 matrix that adds the segment
-    blocks into its nonzeros: block i (``2 dim`` square, column-major, over waypoints i and i + 1) goes to
-    rows and columns ``i dim .. (i + 2) dim``; neighbouring blocks overlap on their shared waypoint."""
-    import casadi as ca
-    from scipy.sparse import coo_matrix
-
-    q = 2 * dim
-    entries: dict[tuple[int, int], list[int]] = {}
-    for i in range(n - 1):
-        for c in range(q):
-            for r in range(c + 1):
-                entries.setdefault((i * dim + r, i * dim + c), []).append(i * q * q + c * q + r)
-    order = sorted(entries, key=lambda rc: (rc[1], rc[0]))  # column-major, as CasADi stores nonzeros
-    rows_, cols_ = zip(*order, strict=True)
-    sp = ca.Sparsity.triplet(nx, nx, list(rows_), list(cols_))
-    ii = [k for k, rc in enumerate(order) for _ in entries[rc]]
-    jj = [j for rc in order for j in entries[rc]]
-    mat = coo_matrix((np.ones(len(ii)), (ii, jj)), shape=(len(order), (n - 1) * q * q)).tocsc()
-    assemble = ca.DM(ca.Sparsity(mat.shape[0], mat.shape[1], mat.indptr.tolist(), mat.indices.tolist()), mat.data)
-    return sp, assemble
-
-
-def _terrain_function(ca, key: ModelKey):
-    """``h(xy (2,), [base, hills (4 H)]) -> ground height (m)``: base, heightmap and Gaussian hills."""
-    xy = ca.SX.sym("xy", 2)
-    prm = ca.SX.sym("terrain", 1 + 4 * key.hills)
-    h = prm[0]
-    if key.grid is not None:
-        gx, gy, gz = (np.asarray(v, float) for v in key.grid)
-        interp = ca.interpolant("heightmap", "linear", [gy, gx], gz.ravel(order="F"))
-        h = h + interp(ca.vertcat(xy[1], xy[0]))
-    for k in range(key.hills):
-        cx, cy, H, sig = (prm[1 + 4 * k + j] for j in range(4))
-        h = h + H * ca.exp(-0.5 * ((xy[0] - cx) ** 2 + (xy[1] - cy) ** 2) / sig**2)
-    return ca.Function("terrain", [xy, prm], [h])
-
-
-@dataclass(frozen=True)
-class _SegmentFunctions:
-    cost: Any  # (a, b, planes, ramp_w, common) -> cost (1)
-    grad: Any  # same inputs -> d cost / d(a, b) (2 dim)
-    hess: Any  # same inputs, lam_f, lam_alt (samples) -> vec of the (2 dim)^2 Lagrangian Hessian block
-    rows: Any  # (a, b, planes, common) -> plane rows at a (K), at b (K), altitude rows at the samples
-
-
-def _segment_functions(ca, key: ModelKey) -> _SegmentFunctions:
-    """One segment a-b (m): its weighted cost, plane rows and altitude rows, and their derivatives.
-
-    ``common = [S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, reg m / L0^2,
-    threats, hills, fence]``. The cost is ``c_len |u| + |u| * trapezoid[...] + reg m |u|^2 / L0^2``.
-    """
-    dim, K, ns = key.dim, key.slots, key.samples
-    a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
-    pl = ca.SX.sym("planes", K * (dim + 1))
-    rw = ca.SX.sym("ramp_w", 2 * K)
-    n_thr = key.threats * (dim + 2)
-    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
-    S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(9))
-    base, reg = common[9], common[10]
-    threats = common[11 : 11 + n_thr]
-    terrain = _terrain_function(ca, key)
-    tprm = ca.vertcat(base, common[11 + n_thr : 11 + n_thr + 4 * key.hills])
-    fence = common[11 + n_thr + 4 * key.hills :]
-    u = b - a
-    length = ca.sqrt(ca.sumsqr(u) + _EPS * S**2)
-    ts = [k / (ns + 1) for k in range(ns + 2)]
-    wts = [0.5 if k in (0, ns + 1) else 1.0 for k in range(ns + 2)]
-    acc = 0
-    alt_rows = []
-    for t, wt in zip(ts, wts, strict=True):
-        q = a + t * u
-        ramp_o = ramp_n = 0
-        for k in range(min(K, RAMP_SLOTS)):
-            nrm, beta = pl[k * (dim + 1) : k * (dim + 1) + dim], pl[k * (dim + 1) + dim]
-            r = _softplus(ca, 1.0 - (ca.dot(nrm, q) - beta + margin) / influence)
-            ramp_o, ramp_n = ramp_o + rw[2 * k] * r, ramp_n + rw[2 * k + 1] * r
-        f = c_obs * _smax(ramp_o, _fence(ca, q, fence)) + c_nf * ramp_n
-        for k in range(key.threats):
-            c = threats[k * (dim + 2) : k * (dim + 2) + dim]
-            R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
-            d = ca.fmax(ca.sqrt(ca.sumsqr(q - c) + _EPS * S**2), 1e-3)
-            f = f + c_thr * inten * _softplus(ca, R / d - 1.0)
-        if dim == 3:
-            agl = q[2] - terrain(q[:2], tprm)
-            f = f + c_alt * ca.sqrt((agl - cruise) ** 2 + (1e-3 * S) ** 2)
-            if 0 < t < 1 and (key.grid is not None or key.hills):
-                alt_rows.append(agl / S)
-        acc = acc + wt * f
-    cost = c_len * length + length * acc / (ns + 1) + reg * ca.sumsqr(u)
-    ab = ca.vertcat(a, b)
-    alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
-    lam_f, lam_alt = ca.SX.sym("lam_f"), ca.SX.sym("lam_alt", alt.numel())
-    hess = ca.hessian(lam_f * cost + ca.dot(lam_alt, alt), ab)[0]
-    ins = [a, b, pl, rw, common]
-    rows_a = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim] for k in range(K)]
-    rows_b = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim] for k in range(K)]
-    return _SegmentFunctions(
-        cost=ca.Function("segment_cost", ins, [cost]),
-        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ab)]),
-        hess=ca.Function("segment_hess", [*ins, lam_f, lam_alt], [ca.vec(ca.densify(hess))]),
-        rows=ca.Function("segment_rows", [a, b, pl, common],
-                         [ca.vertcat(*rows_a) / S, ca.vertcat(*rows_b) / S, alt]),
-    )
-
-
-def _smax(a, b):
-    """Smooth max of two ramps (>= 0): exact where either is 0, between max(a, b) and max + min / 2."""
-    return a + b - a * b / (a + b + 1.0 / _BETA)
-
-
-def _fence(ca, q, fence):
-    """The boundary fence at ``q`` (m): the smooth max of the ramps of the nearer x wall and the nearer y
-    wall (clearance ``half-width - |q - centre|``, the absolute value smoothed); 0 when off."""
-    ramps = []
-    for j in range(2):
-        c = fence[2 + j] - ca.sqrt((q[j] - fence[j]) ** 2 + (1e-6 * fence[2 + j]) ** 2)
-        ramps.append(_softplus(ca, 1.0 - c / fence[4]))
-    return fence[5] * _smax(ramps[0], ramps[1])
 
 
 def is_cached(key: ModelKey) -> bool:
