@@ -193,131 +193,22 @@ class RefineNLP:
 
         t0 = time.perf_counter()
         self.key = key
-        dim, n, K = key.dim, key.n, key.slots
-        m = n - 1
-        terrain = key.grid is not None or key.hills > 0
-        par = _Layout()
-        sym = {}
-
-        def p(name, k):
-            par.add(name, k)
-            sym[name] = ca.MX.sym(name, k)
-            return sym[name]
-
-        o, S = p("origin", dim), p("scale", 1)
-        coef = p("coef", len(TERM_ORDER))
-        reg, L0 = p("reg", 1), p("L0", 1)
-        lmin, lmax = p("lmin", 1), p("lmax", 1)
-        e0, ea, cos_tol = p("start_course", 2), p("attack_course", 2), p("attack_cos", 1)
-        planes = p("planes", m * K * (dim + 1))
-        ramp_w = p("ramp_weights", m * K * 2)
-        margin, influence = p("margin", 1), p("influence", 1)
-        fence = p("fence", 6)  # centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
-        threats = p("threats", key.threats * (dim + 2))
-        cruise, base = p("cruise", 1), p("terrain_base", 1)
-        hills = p("hills", key.hills * 4)
-        if terrain:
-            floor, ceiling = p("ground_floor", m), p("ground_ceiling", m)
-        self.parameters = par
-        P = ca.vertcat(*[sym[name] for name in par.slices])
-
-        fns = segment_functions(ca, key)
-        terrain_fn = terrain_function(ca, key)
-        X = ca.MX.sym("x", dim, n)
-        tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
-        xvec = ca.vertcat(ca.vec(X), tau)
-        W = ca.repmat(o, 1, n) + S * X  # world metres
-        A, B = W[:, :-1], W[:, 1:]
-        U = X[:, 1:] - X[:, :-1]  # scaled segments
-        Hx, Hy = U[0, :], U[1, :]
-        h2 = Hx**2 + Hy**2
-        hn = ca.sqrt(h2 + EPS)
-        common = ca.vertcat(S, coef[0], coef[2:6], margin, influence, cruise, base, reg * m / L0**2,
-                            threats, hills, fence)
-        PL, RW = ca.reshape(planes, K * (dim + 1), m), ca.reshape(ramp_w, 2 * K, m)
-        seg_args = [A, B, PL, RW, ca.repmat(common, 1, m)]
-        J = coef[1] * ca.sum1(tau) + ca.sum2(fns.cost.map(m, "serial")(*seg_args))
-        seg_rows = fns.rows.map(m, "serial")(A, B, PL, ca.repmat(common, 1, m))
-        cross = Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:]
-        dot = Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:]
-        theta = ca.atan2(cross, dot)
-
-        rows = _Layout()
-        g = []
-
-        def add(name, expr):
-            expr = ca.vec(expr)
-            rows.add(name, expr.numel())
-            g.append(expr)
-
-        add("turn_upper", theta.T - tau)
-        add("turn_lower", -theta.T - tau)
-        lmin_s, lmax_s = lmin / S, lmax / S
-        add("length_min", (h2 - lmin_s**2) * m**2)
-        # Keeps the samples of the cost integrals (and altitude rows) dense however the waypoints regroup:
-        # without it the optimiser stretches segments across what their few samples cannot see.
-        add("length_max", (ca.sum1(U**2) - lmax_s**2) * m**2)
-        add("start_cross", (e0[0] * Hy[0] - e0[1] * Hx[0]) * m)
-        add("start_dot", (e0[0] * Hx[0] + e0[1] * Hy[0] - lmin_s) * m)
-        add("attack_cross", (ea[0] * Hy[-1] - ea[1] * Hx[-1]) * m)
-        add("attack_dot", (ea[0] * Hx[-1] + ea[1] * Hy[-1] - lmin_s) * m)
-        add("attack_cos", (ea[0] * Hx[-1] + ea[1] * Hy[-1]) / hn[-1] - cos_tol)
-        if dim == 3:
-            add("climb", ca.atan2(U[2, :], hn))
-        n_alt = 0
-        if terrain:  # without terrain the altitude band is a bound on z
-            ground = terrain_fn.map(n - 2, "serial")(W[:2, 1:-1], ca.vertcat(base, hills))
-            n_alt = n - 2
-            add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg_rows[2]).T))
-            # Both ends above the segment's floor, below its ceiling: the straight segment between them is too.
-            add("ground_floor", ca.horzcat(W[2, :-1] - floor.T, W[2, 1:] - floor.T) / S)
-            add("ground_ceiling", ca.horzcat(ceiling.T - W[2, :-1], ceiling.T - W[2, 1:]) / S)
-        add("planes_start", seg_rows[0])  # segment-major: row i * K + k
-        add("planes_end", seg_rows[1])
-        self.rows = rows
-        gvec = ca.vertcat(*g)
-
-        # Constraints: expanded (cheap), with their Jacobian.
-        xs, ps = ca.SX.sym("x", xvec.numel()), ca.SX.sym("p", P.numel())
-        g_sx = ca.Function("g", [xvec, P], [gvec]).expand()(xs, ps)
-        jac_g = ca.Function("nlp_jac_g", [xs, ps], [g_sx, ca.jacobian(g_sx, xs)])
-        self._g = ca.Function("g", [xs, ps], [g_sx])
-
-        # Objective gradient: each segment's (a, b) gradient (m) added into its two waypoints (scaled).
-        G = fns.grad.map(m, "serial")(*seg_args)
-        z = ca.MX.zeros(dim, 1)
-        GX = ca.horzcat(G[:dim, :], z) + ca.horzcat(z, G[dim:, :])
-        grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
-
-        # Lagrangian Hessian (upper triangle): the segment blocks, plus the expanded Hessian of the
-        # nonlinear rows that are not per-segment (turn, length, courses, climb, waypoint ground).
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gvec.numel())
-        lam_alt = ca.MX(0, m)
-        if terrain:
-            alt = rows.slices["altitude"]
-            lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
-        HS = fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
-        sp_seg, assemble = block_assembly(dim, n, xvec.numel())
-        H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
-        keep = [i for name, sl in rows.slices.items() if not name.startswith("planes") for i in range(sl.start, sl.stop)
-                if not (name == "altitude" and i >= sl.start + n_alt)]
-        lr = ca.SX.sym("lam", len(keep))
-        rest_sx = ca.Function("g_rest", [xvec, P], [gvec[keep]]).expand()(xs, ps)
-        h_rest = ca.Function("h_rest", [xs, ps, lr], [ca.triu(ca.hessian(ca.dot(lr, rest_sx), xs)[0])])
-        H = H + h_rest(xvec, P, lam_g[keep])
-        hess_lag = ca.Function("nlp_hess_l", [xvec, P, lam_f, lam_g], [H])
-
+        v = _variables(ca, key)
+        self.parameters = v.par
+        J, seg_args = _objective(ca, key, v)
+        self.rows, gvec, n_alt = _constraints(ca, key, v)
+        grad_f, jac_g, hess_lag, self._g = _derivatives(ca, key, v, J, gvec, seg_args, self.rows, n_alt)
         opts = dict(IPOPT_DEFAULTS)
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
-        self._callback = _deadline_callback(ca, xvec.numel(), gvec.numel(), P.numel())
-        nlp = {"x": xvec, "p": P, "f": J, "g": gvec}
+        self._callback = _deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
+        nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
         common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
                        "hess_lag": hess_lag, "iteration_callback": self._callback}
         self._solver = ca.nlpsol("skyroute_refine", "ipopt", nlp, {"ipopt": opts, **common_opts})
         warm = {**opts, **WARM_OPTIONS, **dict(key.ipopt)}
         self._warm_solver = ca.nlpsol("skyroute_refine_warm", "ipopt", nlp, {"ipopt": warm, **common_opts})
-        self.n_variables = int(xvec.numel())
+        self.n_variables = int(v.xvec.numel())
         self.n_constraints = int(gvec.numel())
         self.build_s = time.perf_counter() - t0
 
@@ -347,6 +238,143 @@ class RefineNLP:
         plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
         return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
                         float(sol["f"]), status, success, int(stats.get("iter_count", 0)), elapsed, plain)
+
+
+@dataclass
+class _Symbols:
+    """The model's symbols: parameter layout and vector, named parameters, decision variables, derived terms."""
+
+    par: _Layout
+    P: Any  # all parameters, in layout order
+    sym: dict  # name -> parameter symbol
+    X: Any  # (dim, n) scaled waypoints
+    tau: Any  # (n - 2) turn epigraph
+    xvec: Any  # decision vector [vec(X); tau]
+    W: Any  # (dim, n) waypoints in metres
+    U: Any  # (dim, n - 1) scaled segments
+    h2: Any  # squared horizontal segment lengths (scaled)
+    hn: Any  # smoothed horizontal segment lengths (scaled)
+    fns: Any  # the per-segment SX functions
+    common: Any  # the segment functions' shared parameter vector (see segment_functions)
+
+
+def _variables(ca, key: ModelKey) -> _Symbols:
+    """Parameters (everything a world, weights or round sets) and decision variables of the model."""
+    dim, n, K, m = key.dim, key.n, key.slots, key.n - 1
+    par, sym = _Layout(), {}
+
+    def p(name, k):
+        par.add(name, k)
+        sym[name] = ca.MX.sym(name, k)
+
+    for name, k in (("origin", dim), ("scale", 1), ("coef", len(TERM_ORDER)), ("reg", 1), ("L0", 1), ("lmin", 1),
+                    ("lmax", 1), ("start_course", 2), ("attack_course", 2), ("attack_cos", 1),
+                    ("planes", m * K * (dim + 1)), ("ramp_weights", m * K * 2), ("margin", 1), ("influence", 1),
+                    # fence: centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
+                    ("fence", 6), ("threats", key.threats * (dim + 2)), ("cruise", 1), ("terrain_base", 1),
+                    ("hills", key.hills * 4)):
+        p(name, k)
+    if key.grid is not None or key.hills > 0:
+        p("ground_floor", m)
+        p("ground_ceiling", m)
+    X = ca.MX.sym("x", dim, n)
+    tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
+    S, coef, q = sym["scale"], sym["coef"], sym
+    U = X[:, 1:] - X[:, :-1]
+    h2 = U[0, :] ** 2 + U[1, :] ** 2
+    common = ca.vertcat(S, coef[0], coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
+                        q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"])
+    return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, X, tau, ca.vertcat(ca.vec(X), tau),
+                    ca.repmat(sym["origin"], 1, n) + S * X, U, h2, ca.sqrt(h2 + EPS), segment_functions(ca, key),
+                    common)
+
+
+def _objective(ca, key: ModelKey, v: _Symbols):
+    """``J = c_turn sum tau + sum_i segment_cost_i``, and the mapped segment functions' arguments."""
+    q, m = v.sym, key.n - 1
+    PL = ca.reshape(q["planes"], key.slots * (key.dim + 1), m)
+    RW = ca.reshape(q["ramp_weights"], 2 * key.slots, m)
+    seg_args = [v.W[:, :-1], v.W[:, 1:], PL, RW, ca.repmat(v.common, 1, m)]
+    return q["coef"][1] * ca.sum1(v.tau) + ca.sum2(v.fns.cost.map(m, "serial")(*seg_args)), seg_args
+
+
+def _constraints(ca, key: ModelKey, v: _Symbols):
+    """The constraint rows by named block (see the module docstring), their vector and the number of
+    waypoint altitude rows at the head of the ``altitude`` block."""
+    dim, n, m, q = key.dim, key.n, key.n - 1, v.sym
+    S, W, U, h2, hn = q["scale"], v.W, v.U, v.h2, v.hn
+    Hx, Hy = U[0, :], U[1, :]
+    e0, ea = q["start_course"], q["attack_course"]
+    theta = ca.atan2(Hx[:-1] * Hy[1:] - Hy[:-1] * Hx[1:], Hx[:-1] * Hx[1:] + Hy[:-1] * Hy[1:])
+    seg_rows = v.fns.rows.map(m, "serial")(W[:, :-1], W[:, 1:], ca.reshape(q["planes"], key.slots * (dim + 1), m),
+                                          ca.repmat(v.common, 1, m))
+    rows, g = _Layout(), []
+
+    def add(name, expr):
+        expr = ca.vec(expr)
+        rows.add(name, expr.numel())
+        g.append(expr)
+
+    add("turn_upper", theta.T - v.tau)
+    add("turn_lower", -theta.T - v.tau)
+    lmin_s, lmax_s = q["lmin"] / S, q["lmax"] / S
+    add("length_min", (h2 - lmin_s**2) * m**2)
+    # Keeps the samples of the cost integrals (and altitude rows) dense however the waypoints regroup:
+    # without it the optimiser stretches segments across what their few samples cannot see.
+    add("length_max", (ca.sum1(U**2) - lmax_s**2) * m**2)
+    add("start_cross", (e0[0] * Hy[0] - e0[1] * Hx[0]) * m)
+    add("start_dot", (e0[0] * Hx[0] + e0[1] * Hy[0] - lmin_s) * m)
+    add("attack_cross", (ea[0] * Hy[-1] - ea[1] * Hx[-1]) * m)
+    add("attack_dot", (ea[0] * Hx[-1] + ea[1] * Hy[-1] - lmin_s) * m)
+    add("attack_cos", (ea[0] * Hx[-1] + ea[1] * Hy[-1]) / hn[-1] - q["attack_cos"])
+    if dim == 3:
+        add("climb", ca.atan2(U[2, :], hn))
+    n_alt = 0
+    if "ground_floor" in q:  # without terrain the altitude band is a bound on z
+        terrain = terrain_function(ca, key).map(n - 2, "serial")
+        ground = terrain(W[:2, 1:-1], ca.vertcat(q["terrain_base"], q["hills"]))
+        n_alt = n - 2
+        add("altitude", ca.horzcat((W[2, 1:-1] - ground) / S, ca.vec(seg_rows[2]).T))
+        # Both ends above the segment's floor, below its ceiling: the straight segment between them is too.
+        floor, ceiling = q["ground_floor"], q["ground_ceiling"]
+        add("ground_floor", ca.horzcat(W[2, :-1] - floor.T, W[2, 1:] - floor.T) / S)
+        add("ground_ceiling", ca.horzcat(ceiling.T - W[2, :-1], ceiling.T - W[2, 1:]) / S)
+    add("planes_start", seg_rows[0])  # segment-major: row i * K + k
+    add("planes_end", seg_rows[1])
+    return rows, ca.vertcat(*g), n_alt
+
+
+def _derivatives(ca, key: ModelKey, v: _Symbols, J, gvec, seg_args, rows: _Layout, n_alt: int):
+    """``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l`` (upper triangle) for IPOPT, and ``g`` for residuals."""
+    dim, n, m = key.dim, key.n, key.n - 1
+    S, coef = v.sym["scale"], v.sym["coef"]
+    xvec, P = v.xvec, v.P
+    # Constraints: expanded (cheap), with their Jacobian.
+    xs, ps = ca.SX.sym("x", xvec.numel()), ca.SX.sym("p", P.numel())
+    g_sx = ca.Function("g", [xvec, P], [gvec]).expand()(xs, ps)
+    jac_g = ca.Function("nlp_jac_g", [xs, ps], [g_sx, ca.jacobian(g_sx, xs)])
+    # Objective gradient: each segment's (a, b) gradient (m) added into its two waypoints (scaled).
+    G = v.fns.grad.map(m, "serial")(*seg_args)
+    z = ca.MX.zeros(dim, 1)
+    GX = ca.horzcat(G[:dim, :], z) + ca.horzcat(z, G[dim:, :])
+    grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
+    # Lagrangian Hessian: the segment blocks (cost and sampled altitude rows; the plane rows are affine),
+    # plus the expanded Hessian of the nonlinear rows that are not per-segment.
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gvec.numel())
+    lam_alt = ca.MX(0, m)
+    if n_alt:
+        alt = rows.slices["altitude"]
+        lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
+    HS = v.fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
+    sp_seg, assemble = block_assembly(dim, n, xvec.numel())
+    H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
+    keep = [i for name, sl in rows.slices.items() if not name.startswith("planes") for i in range(sl.start, sl.stop)
+            if not (name == "altitude" and i >= sl.start + n_alt)]
+    lr = ca.SX.sym("lam", len(keep))
+    rest_sx = ca.Function("g_rest", [xvec, P], [gvec[keep]]).expand()(xs, ps)
+    h_rest = ca.Function("h_rest", [xs, ps, lr], [ca.triu(ca.hessian(ca.dot(lr, rest_sx), xs)[0])])
+    hess_lag = ca.Function("nlp_hess_l", [xvec, P, lam_f, lam_g], [H + h_rest(xvec, P, lam_g[keep])])
+    return grad_f, jac_g, hess_lag, ca.Function("g", [xs, ps], [g_sx])
 
 
 def is_cached(key: ModelKey) -> bool:
