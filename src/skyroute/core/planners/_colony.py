@@ -329,6 +329,8 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     probability ``w_s / sum(w)`` in two array operations. Every second step, a walk is abandoned when
     its objective so far plus the state's cost-to-go lower bound exceeds ``bound`` (it cannot become the best).
     """
+    # One function on purpose: this is the colony's hot loop (every ant step of every iteration), and the
+    # table lookups, the race and the bound share locals that helper calls would re-fetch per step.
     lat = problem.lattice
     n, k = lat.mask.shape
     A = params.n_ants
