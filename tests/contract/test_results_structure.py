@@ -17,9 +17,9 @@ SRC = ROOT / "src"
 PKG = "skyroute"
 # Modules every layer may use: they import nothing of skyroute but each other.
 BASE = {"skyroute.errors", "skyroute.checks", "skyroute.encoding", "skyroute.limits"}
-# A private module of another package, imported where a public hook is on its way (the colony branch
-# replaces this warm start with ``warm_start=`` on the planners).
-KNOWN_PRIVATE = {("skyroute.online.replan", "skyroute.core.planners._colony")}
+# Private modules of another package imported on purpose: none (the replanner's warm start goes through
+# the planners' public ``warm_start=``).
+KNOWN_PRIVATE: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:

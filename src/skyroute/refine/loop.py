@@ -19,6 +19,7 @@ import numpy as np
 from ..core import ground as ground_bounds
 from ..core.collision import CollisionWorld
 from ..core.cost import CostModel
+from ..core.polyline import angle_between
 from ..core.scenario import Scenario
 from .corridor import Corridor
 from .model import TERM_ORDER, ModelKey, RefineNLP, model_for
@@ -108,8 +109,7 @@ class Setup:
         """Scaled decision vector of a (N, dim) path (m): waypoints, then the turn epigraph ``|theta_i|``."""
         p = np.asarray(path, float)
         h = np.diff(p[:, :2], axis=0)
-        theta = np.arctan2(h[:-1, 0] * h[1:, 1] - h[:-1, 1] * h[1:, 0], np.einsum("ij,ij->i", h[:-1], h[1:]))
-        return np.r_[((p - self.origin) / self.scale).ravel(), np.abs(theta)]
+        return np.r_[((p - self.origin) / self.scale).ravel(), angle_between(h[:-1], h[1:])]
 
     def to_path(self, x: np.ndarray) -> np.ndarray:
         """(N, dim) path (m) of a scaled decision vector."""
