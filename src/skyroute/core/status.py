@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from .polyline import path_length
+
 # Statuses whose result carries a usable path (verified, for refinement's fallbacks).
 USABLE: frozenset[str] = frozenset({"SUCCESS", "APPROXIMATE", "FALLBACK_SMOOTH", "FALLBACK_RESAMPLED",
                                     "FALLBACK_DISCRETE"})
@@ -31,6 +33,24 @@ class ResultStatus(enum.StrEnum):
 
     def __bool__(self) -> bool:
         return self.value in USABLE
+
+
+class TimedPath:
+    """What every result with a timed path has (``waypoints`` (N, dim) m, ``times`` (N,) s, ``status``):
+    its truth value, length and flight time. Mixed into Trajectory, Simulation and Flight."""
+
+    def __bool__(self) -> bool:
+        return bool(self.status)
+
+    @property
+    def length(self) -> float:
+        """Path length (m)."""
+        return path_length(self.waypoints)
+
+    @property
+    def flight_time_s(self) -> float:
+        """Time (s) from the first waypoint to the last."""
+        return float(self.times[-1]) if len(self.times) else 0.0
 
 
 def violated(violations: Mapping[str, float], tol: float = VIOLATION_TOL) -> dict[str, float]:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..core.plan import Plan
 from ..core.polyline import path_length
-from ..core.status import ResultStatus, SolverStats
+from ..core.status import ResultStatus, SolverStats, TimedPath
 from ..encoding import to_jsonable
 
 
@@ -125,7 +125,7 @@ class Replan:
 
 
 @dataclass(frozen=True)
-class Flight:
+class Flight(TimedPath):
     """A flown rehearsal. Arrays are per flown point (control steps and the route's corners), in order.
 
     Attributes
@@ -197,9 +197,6 @@ class Flight:
     notes: tuple[str, ...] = ()
     scenario: Any = field(default=None, repr=False, compare=False)
 
-    def __bool__(self) -> bool:
-        return bool(self.status)
-
     @property
     def path(self) -> np.ndarray:
         """Deprecated name of :attr:`waypoints`."""
@@ -211,19 +208,10 @@ class Flight:
         return SolverStats(self.strategy, 0.0, float(self.wall_time_s), len(self.replans), {"notes": list(self.notes)})
 
     @property
-    def length(self) -> float:
-        """Flown length (m)."""
-        return path_length(self.waypoints)
-
-    @property
     def global_length(self) -> float:
         """Length (m) of the global trajectory."""
         g = self.global_path
         return path_length(g)
-
-    @property
-    def flight_time_s(self) -> float:
-        return float(self.times[-1]) if len(self.times) else 0.0
 
     @property
     def min_clearance(self) -> float:

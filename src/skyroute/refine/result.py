@@ -10,7 +10,7 @@ import numpy as np
 from ..core.cost import CostBreakdown
 from ..core.geometry import path_length
 from ..core.plan import Plan
-from ..core.status import ResultStatus, SolverStats
+from ..core.status import ResultStatus, SolverStats, TimedPath
 from ..encoding import to_jsonable
 from .verify import Verification
 
@@ -101,7 +101,7 @@ class SolveReport:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(TimedPath):
     """A refined path with its timing and the report of how it was made.
 
     Attributes
@@ -143,19 +143,6 @@ class Trajectory:
         r = self.report
         return SolverStats(r.backend, max(0.0, float(r.wall_time_s - r.solve_time_s)), float(r.solve_time_s),
                            int(r.iterations), r.extra)
-
-    @property
-    def length(self) -> float:
-        """Path length (m)."""
-        return path_length(self.waypoints)
-
-    @property
-    def flight_time_s(self) -> float:
-        """Time (s) from the start to the goal at ``vehicle.speed``."""
-        return float(self.times[-1]) if len(self.times) else 0.0
-
-    def __bool__(self) -> bool:
-        return bool(self.report.status)
 
     def to_dict(self) -> dict:
         """``trajectory.json`` (DESIGN.md "Results on disk"): the plan's fields, then the refined ones."""

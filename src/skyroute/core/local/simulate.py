@@ -11,9 +11,8 @@ import numpy as np
 
 from ..params import jsonable_params
 from ..plan import Status, Termination
-from ..polyline import path_length
 from ..scenario import Scenario
-from ..status import SolverStats, honest
+from ..status import SolverStats, TimedPath, honest
 from ._stepper import Event, EventKind, LocalPlanner, run, world_bodies
 from .sensor import Sensor
 
@@ -30,7 +29,7 @@ def linear_target(scenario: Scenario) -> Callable[[float], np.ndarray]:
 
 
 @dataclass(frozen=True)
-class Simulation:
+class Simulation(TimedPath):
     """A flown local-planning run. Arrays are per path point, in order; ENU metres and seconds.
 
     Attributes
@@ -68,9 +67,6 @@ class Simulation:
     message: str
     wall_time_s: float
 
-    def __bool__(self) -> bool:
-        return bool(self.status)
-
     @property
     def path(self) -> np.ndarray:
         """Deprecated name of :attr:`waypoints`."""
@@ -80,15 +76,6 @@ class Simulation:
     def stats(self) -> SolverStats:
         """Planner, wall time (s) and control steps (iterations)."""
         return SolverStats(self.planner, 0.0, float(self.wall_time_s), max(0, len(self.waypoints) - 1))
-
-    @property
-    def length(self) -> float:
-        """Flown path length (m)."""
-        return path_length(self.waypoints)
-
-    @property
-    def flight_time_s(self) -> float:
-        return float(self.times[-1]) if len(self.times) else 0.0
 
     @property
     def min_clearance(self) -> float:
