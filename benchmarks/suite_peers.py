@@ -338,6 +338,10 @@ def run(quick: bool = False) -> dict:
     pmp_ok, pmp_msg = pmp_runner.available()
     refine_ok, refine_msg = refine_available()
     verify_fn, verify_msg = refine_verify()
+    if not (ompl_ok and pmp_ok):
+        # A run without the peers measures nothing and would overwrite the committed comparison.
+        raise SystemExit(f"peers: the peer planners are not installed ({ompl_msg}; {pmp_msg}); "
+                         f'install them with pip install -e ".[dev,bench]"')
     components = [
         {"component": "OMPL", "available": ompl_ok, "detail": ompl_msg},
         {"component": "python-motion-planning", "available": pmp_ok, "detail": pmp_msg},
