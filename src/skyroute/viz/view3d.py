@@ -184,7 +184,8 @@ def _event_traces(go, scenario, plan, trajectory, tracks_until):
         centres = []
         for t in times:
             obj = ev.threat_at(t) if ev.threat is not None else ev.shape_at(t)
-            c = getattr(obj, "position", None) or getattr(obj, "center", None) or getattr(obj, "base", None)
+            # The first of these the object has (an array's truth value is ambiguous, so no `or` chain).
+            c = next(v for v in (getattr(obj, k, None) for k in ("position", "center", "base")) if v is not None)
             centres.append(list(c)[:3])
         w = _as_3d(np.asarray(centres, float), z=float(scenario.zlim[0]))
         traces.append(go.Scatter3d(x=w[:, 0], y=w[:, 1], z=w[:, 2], mode="lines+markers+text", name=f"{name} track",
