@@ -255,6 +255,16 @@ def test_no_stage_marked_success_when_it_violates(monkeypatch):
     assert traj.status is RefineStatus.FAILED and not traj
 
 
+@pytest.mark.parametrize("options, reason", [({"no_such_option": 1}, "No such IPOPT option: no_such_option"),
+                                             ({"tol": -1.0}, "Invalid options"),
+                                             ({"linear_solver": "ma27"}, "Invalid_Option")])
+def test_ipopt_options_ipopt_rejects_are_a_value_error_naming_them(options, reason):
+    # Before, an unknown name crashed as SolverError and an unavailable solver ended in a quiet fallback.
+    with pytest.raises(ValueError, match="ipopt_options") as err:
+        skyroute.refine(_plan(_scenario()), ipopt_options=options)
+    assert reason in str(err.value) and "\n" not in str(err.value)
+
+
 def test_misuse_raises():
     scenario = _scenario()
     plan = _plan(scenario)

@@ -340,7 +340,12 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     not usable. ``on_round(round, message)`` reports progress.
     """
     s, cost = setup.scenario, setup.cost
-    model, built = model_for(setup.key)
+    try:
+        model, built = model_for(setup.key)
+    except RuntimeError as exc:  # CasADi refuses an IPOPT option while building the solver
+        if not setup.key.ipopt:
+            raise
+        raise ValueError(_rejected(setup.key.ipopt, str(exc))) from exc
     p = setup.parameters(model)
     lbx, ubx, lbg, ubg = setup.bounds(model)
     corridor = Corridor(s, setup.key.slots, reach)
@@ -359,6 +364,8 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         lbx_r, ubx_r = setup.set_ground(model, p, path, lbx, ubx)
         out.planes = sum(len(c) for c in chosen)
         sol = model.solve(x, p, lbx_r, ubx_r, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
+        if sol.return_status == "Invalid_Option":  # a value IPOPT accepts by type but not at solve time
+            raise ValueError(_rejected(setup.key.ipopt, "IPOPT returned Invalid_Option"))
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
         out.return_status, out.stats = sol.return_status, sol.stats
         cand = setup.to_path(sol.x)
@@ -417,3 +424,11 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     else:
         out.message = reason
     return out
+
+
+def _rejected(options: tuple, detail: str) -> str:
+    """One line for IPOPT options it rejected: the options given and IPOPT's reason, cut short."""
+    reason = " ".join(detail.split()).split(".cpp:")[-1].split(": ", 1)[-1][:160]
+    return (f"The 'ipopt_options' parameter of refine has an option IPOPT rejects ({reason}); given "
+            f"{dict(options)}; see IPOPT's option reference for names and ranges")
+
