@@ -285,6 +285,34 @@ class Corridor:
                 chosen[i].append(j)
         return out, dist, chosen
 
+    def ramp_planes(self, path: np.ndarray, planes: np.ndarray, chosen: list[list[int]], samples: int) -> np.ndarray:
+        """(N-1, samples + 2, dim+1) planes ``(n, beta)`` for the ramp of each segment's first slot piece:
+        tangent to the piece at the nearest point of each sample ``a + t (b - a)``, ``t = k / (samples + 1)``.
+
+        Meshes (no exact distance) and segments without a piece reuse the slot's plane (``planes``).
+        """
+        p = np.asarray(path, float)
+        m, dim = len(p) - 1, self.dim
+        ts = np.arange(samples + 2) / (samples + 1)
+        out = np.repeat(planes[:, :1, :], samples + 2, axis=1).copy()
+        by_piece: dict[int, list[int]] = {}
+        for i, js in enumerate(chosen[:m]):
+            if js and self.pieces[js[0]].convex:
+                by_piece.setdefault(js[0], []).append(i)
+        for j, segs in by_piece.items():
+            pc = self.pieces[j]
+            a, b = p[segs], p[np.asarray(segs) + 1]
+            q = (a[:, None, :] + ts[None, :, None] * (b - a)[:, None, :]).reshape(-1, dim)
+            q, d, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
+            beta = np.einsum("kd,kd->k", n, q) - d
+            support = _support(pc, n)
+            if support is not None:  # a sample inside the piece: lift to the support (see _separate)
+                beta = np.maximum(beta, support)
+            ok = (np.linalg.norm(n, axis=1) > 0.999).reshape(len(segs), -1)
+            cand = np.concatenate([n, beta[:, None]], axis=1).reshape(len(segs), samples + 2, dim + 1)
+            out[segs] = np.where(ok[:, :, None], cand, out[segs])
+        return out
+
     def _separate(self, j: int, a: np.ndarray, b: np.ndarray, segs: np.ndarray):
         """Signed distances (m) and supporting planes of piece ``j`` for segments a[k]-b[k]."""
         pc = self.pieces[j]

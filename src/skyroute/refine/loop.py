@@ -156,6 +156,7 @@ class Setup:
                 hills[k] = (*hill.center, hill.height, hill.sigma)
         p[lay["hills"]] = hills.ravel()
         p[lay["planes"]] = self.empty_planes(model).ravel()
+        p[lay["ramp_planes"]] = np.repeat(self.empty_planes(model)[:, :1, :], self.key.samples + 2, axis=1).ravel()
         return p
 
     def set_ground(self, model: RefineNLP, p: np.ndarray, path: np.ndarray, lbx: np.ndarray,
@@ -226,7 +227,7 @@ class Setup:
         return planes
 
     def set_planes(self, model: RefineNLP, p: np.ndarray, planes: np.ndarray, clearance: np.ndarray,
-                   chosen: list[list[int]], corridor: Corridor) -> None:
+                   chosen: list[list[int]], corridor: Corridor, path: np.ndarray) -> None:
         """Write the corridor's planes into ``p``: constraint offset ``r + margin``, ramp weights per group.
 
         Where the linearisation path itself is closer than ``r + margin`` to a piece (a lattice edge
@@ -248,6 +249,12 @@ class Setup:
                 weights[i, k, 0 if corridor.pieces[j].group == "obstacles" else 1] = 1.0 / shapes.count(shapes[k])
         p[lay["planes"]] = out.ravel()
         p[lay["ramp_weights"]] = weights.ravel()
+        if self.scenario.dim == 3:  # the 2D model reads the slot's plane only (see segment_functions)
+            has = np.array([bool(js) for js in chosen])
+            ramp = corridor.ramp_planes(path, planes, chosen, self.key.samples)
+            ramp[has, :, -1] += r  # the ramp reads the clearance beyond the vehicle radius
+            ramp[~has] = self.empty_planes(model)[~has, :1, :]
+            p[lay["ramp_planes"]] = ramp.ravel()
 
     def bounds(self, model: RefineNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``lbx, ubx, lbg, ubg`` for this scenario (variables scaled, rows in the model's units)."""
@@ -360,7 +367,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     while rnd < max_rounds:
         rnd += 1
         planes, clearance, chosen = corridor.planes(path)
-        setup.set_planes(model, p, planes, clearance, chosen, corridor)
+        setup.set_planes(model, p, planes, clearance, chosen, corridor, path)
         lbx_r, ubx_r = setup.set_ground(model, p, path, lbx, ubx)
         out.planes = sum(len(c) for c in chosen)
         sol = model.solve(x, p, lbx_r, ubx_r, lbg, ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)

@@ -269,7 +269,8 @@ def _variables(ca, key: ModelKey) -> _Symbols:
 
     for name, k in (("origin", dim), ("scale", 1), ("coef", len(TERM_ORDER)), ("reg", 1), ("L0", 1), ("lmin", 1),
                     ("lmax", 1), ("start_course", 2), ("attack_course", 2), ("attack_cos", 1),
-                    ("planes", m * K * (dim + 1)), ("ramp_weights", m * K * 2), ("margin", 1), ("influence", 1),
+                    ("planes", m * K * (dim + 1)), ("ramp_weights", m * K * 2),
+                    ("ramp_planes", m * (key.samples + 2) * (dim + 1)), ("margin", 1), ("influence", 1),
                     # fence: centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
                     ("fence", 6), ("threats", key.threats * (dim + 2)), ("cruise", 1), ("terrain_base", 1),
                     ("hills", key.hills * 4)):
@@ -294,7 +295,8 @@ def _objective(ca, key: ModelKey, v: _Symbols):
     q, m = v.sym, key.n - 1
     PL = ca.reshape(q["planes"], key.slots * (key.dim + 1), m)
     RW = ca.reshape(q["ramp_weights"], 2 * key.slots, m)
-    seg_args = [v.W[:, :-1], v.W[:, 1:], PL, RW, ca.repmat(v.common, 1, m)]
+    RP = ca.reshape(q["ramp_planes"], (key.samples + 2) * (key.dim + 1), m)
+    seg_args = [v.W[:, :-1], v.W[:, 1:], PL, RW, RP, ca.repmat(v.common, 1, m)]
     return q["coef"][1] * ca.sum1(v.tau) + ca.sum2(v.fns.cost.map(m, "serial")(*seg_args)), seg_args
 
 

@@ -19,10 +19,6 @@ if TYPE_CHECKING:
 EPS = 1e-12  # squared-length smoothing (scaled units): keeps sqrt differentiable at 0
 _BETA = 20.0  # sharpness of softplus in the ramps (units of the ramp, which runs 0..1)
 
-RAMP_SLOTS = 1
-"""The obstacle and no-fly ramps see a segment's nearest pieces only (slots are ordered by distance);
-the farther ones contribute little and cost most of the objective's evaluation."""
-
 
 def softplus(ca, x):
     """Smooth max(x, 0) with width 1 / _BETA; the fmax/fabs kinks cancel, the sum is smooth."""
@@ -85,6 +81,7 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
+    rp = ca.SX.sym("ramp_planes", (ns + 2) * (dim + 1))  # slot 0's piece, tangent at each sample
     n_thr = key.threats * (dim + 2)
     common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
     S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(9))
@@ -99,13 +96,19 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     wts = [0.5 if k in (0, ns + 1) else 1.0 for k in range(ns + 2)]
     acc = 0
     alt_rows = []
-    for t, wt in zip(ts, wts, strict=True):
+    for j, (t, wt) in enumerate(zip(ts, wts, strict=True)):
         q = a + t * u
-        ramp_o = ramp_n = 0
-        for k in range(min(K, RAMP_SLOTS)):
-            nrm, beta = pl[k * (dim + 1) : k * (dim + 1) + dim], pl[k * (dim + 1) + dim]
-            r = softplus(ca, 1.0 - (ca.dot(nrm, q) - beta + margin) / influence)
-            ramp_o, ramp_n = ramp_o + rw[2 * k] * r, ramp_n + rw[2 * k + 1] * r
+        # The nearest piece's ramp. In 3D on the larger of two lower bounds of the clearance: the slot's
+        # plane (through the segment's nearest point) and the plane tangent at this sample's own nearest
+        # point; with the slot's alone, samples far from that point were overcharged, and the NLP paid
+        # turns and climbs for clearance (paper_3d refined above its plan's cost, 2 of 10 random 3D
+        # worlds fell back). In 2D the tangent planes changed no outcome on the random suite and cost
+        # ~0.1 s a round, so the slot's plane stands alone there.
+        c = ca.dot(pl[:dim], q) - pl[dim] + margin
+        if dim == 3:
+            c = ca.fmax(c, ca.dot(rp[j * (dim + 1) : j * (dim + 1) + dim], q) - rp[j * (dim + 1) + dim])
+        r = softplus(ca, 1.0 - c / influence)
+        ramp_o, ramp_n = rw[0] * r, rw[1] * r
         f = c_obs * _smax(ramp_o, _fence(ca, q, fence)) + c_nf * ramp_n
         for k in range(key.threats):
             c = threats[k * (dim + 2) : k * (dim + 2) + dim]
@@ -123,7 +126,7 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
     lam_f, lam_alt = ca.SX.sym("lam_f"), ca.SX.sym("lam_alt", alt.numel())
     hess = ca.hessian(lam_f * cost + ca.dot(lam_alt, alt), ab)[0]
-    ins = [a, b, pl, rw, common]
+    ins = [a, b, pl, rw, rp, common]
     rows_a = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim] for k in range(K)]
     rows_b = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim] for k in range(K)]
     return SegmentFunctions(
