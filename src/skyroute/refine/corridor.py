@@ -202,6 +202,20 @@ def _support(pc: Piece, n: np.ndarray) -> np.ndarray | None:
     return None
 
 
+def _tangent_planes(pc: Piece, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Planes ``n . x = beta`` supporting convex piece ``pc`` at the surface points nearest ``q`` (k, dim),
+    and whether each normal is a unit vector (False: no plane)."""
+    q, d, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
+    beta = np.einsum("kd,kd->k", n, q) - d
+    # A point inside the piece (or on an SDF kink) gives a normal that need not be the piece's face
+    # normal, and n . q - sdf(q) then cuts the piece: lift beta to the piece's support in direction n,
+    # which changes nothing for a point outside a convex piece.
+    support = _support(pc, n)
+    if support is not None:
+        beta = np.maximum(beta, support)
+    return n, beta, np.linalg.norm(n, axis=1) > 0.999
+
+
 def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray | None:
     """Segment parameter of the point nearest a convex polygon, for segments that miss it.
 
@@ -303,12 +317,8 @@ class Corridor:
             pc = self.pieces[j]
             a, b = p[segs], p[np.asarray(segs) + 1]
             q = (a[:, None, :] + ts[None, :, None] * (b - a)[:, None, :]).reshape(-1, dim)
-            q, d, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
-            beta = np.einsum("kd,kd->k", n, q) - d
-            support = _support(pc, n)
-            if support is not None:  # a sample inside the piece: lift to the support (see _separate)
-                beta = np.maximum(beta, support)
-            ok = (np.linalg.norm(n, axis=1) > 0.999).reshape(len(segs), -1)
+            n, beta, ok = _tangent_planes(pc, q)
+            ok = ok.reshape(len(segs), -1)
             cand = np.concatenate([n, beta[:, None]], axis=1).reshape(len(segs), samples + 2, dim + 1)
             out[segs] = np.where(ok[:, :, None], cand, out[segs])
         return out
@@ -318,15 +328,7 @@ class Corridor:
         pc = self.pieces[j]
         if pc.convex:
             q, d = nearest_on_segments(pc.shape, a, b)
-            q, d2, n = _unit_normals(pc.shape, q, float(np.max(pc.hi - pc.lo)))
-            ok = np.linalg.norm(n, axis=1) > 0.999
-            beta = np.einsum("kd,kd->k", n, q) - d2
-            # A segment point inside the piece (or on an SDF kink) gives a normal that need not be the
-            # piece's face normal, and n . q - sdf(q) then cuts the piece: lift beta to the piece's
-            # support in direction n, which changes nothing for a point outside a convex piece.
-            support = _support(pc, n)
-            if support is not None:
-                beta = np.maximum(beta, support)
+            n, beta, ok = _tangent_planes(pc, q)
             planes = [np.r_[n[k], beta[k]] if ok[k] else None for k in range(len(a))]
             return d, planes
         ds, planes = [], []

@@ -247,7 +247,6 @@ class _Symbols:
     par: _Layout
     P: Any  # all parameters, in layout order
     sym: dict  # name -> parameter symbol
-    X: Any  # (dim, n) scaled waypoints
     tau: Any  # (n - 2) turn epigraph
     xvec: Any  # decision vector [vec(X); tau]
     W: Any  # (dim, n) waypoints in metres
@@ -285,7 +284,7 @@ def _variables(ca, key: ModelKey) -> _Symbols:
     h2 = U[0, :] ** 2 + U[1, :] ** 2
     common = ca.vertcat(S, coef[0], coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
                         q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"])
-    return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, X, tau, ca.vertcat(ca.vec(X), tau),
+    return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, tau, ca.vertcat(ca.vec(X), tau),
                     ca.repmat(sym["origin"], 1, n) + S * X, U, h2, ca.sqrt(h2 + EPS), segment_functions(ca, key),
                     common)
 
