@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.geometry import outline_xy
+from .core.outline import outline_xy
 from .errors import ScenarioError
 
 MAV_CMD_NAV_WAYPOINT = 16

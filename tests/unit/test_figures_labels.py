@@ -9,7 +9,7 @@ import pytest
 from conftest import EXAMPLES
 from matplotlib.text import Annotation
 
-from skyroute.core.geometry import outline_xy
+from skyroute.core.outline import outline_xy
 from skyroute.io import load_scenario
 from skyroute.viz.side import draw_side
 from skyroute.viz.style import PLAN, TRAJECTORY, new_figure, plt

@@ -84,7 +84,7 @@ def test_world_labels_do_not_overlap(world, labelled):
 def test_label_of_a_u_shape_sits_inside_it():
     s = load_scenario(EXAMPLES / "paper_2d.toml")
     u = next(sh for sh in s.obstacles if sh.name == "U-threat")
-    from skyroute.core.geometry import outline_xy
+    from skyroute.core.outline import outline_xy
 
     outline = outline_xy(u)
     at = label_point(outline)

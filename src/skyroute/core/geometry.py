@@ -19,19 +19,15 @@ import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
 from .distance import INF as _INF
-from .distance import dist_to, ellipsoid_sdf, extrude, polygon_self_intersects, segments_distance_2d
-from .distance import polygon_sdf as polygon_sdf
-from .distance import sdf_gradient as sdf_gradient
-from .distance import union_sdf as union_sdf
-from .fields import BASE_DIR as BASE_DIR
-from .fields import FiniteFloat as FiniteFloat
-from .fields import FrozenModel as FrozenModel
-from .fields import NonNegFloat as NonNegFloat
-from .fields import PositiveFloat as PositiveFloat
-from .polyline import arc_length as arc_length
-from .polyline import path_length as path_length
-
-_Model = FrozenModel  # this module's short name for it
+from .distance import (
+    dist_to,
+    ellipsoid_sdf,
+    extrude,
+    polygon_sdf,
+    polygon_self_intersects,
+    segments_distance_2d,
+)
+from .fields import BASE_DIR, FiniteFloat, FrozenModel, NonNegFloat, PositiveFloat
 
 
 def _as_points(points, dim: int) -> np.ndarray:
@@ -45,7 +41,7 @@ def _as_points(points, dim: int) -> np.ndarray:
 # Shapes.
 
 
-class Shape(_Model):
+class Shape(FrozenModel):
     """Common interface: ``dim`` (2 or 3, or 0 for 'either'), ``sdf(points)``, ``aabb(zlim)``."""
 
     name: str | None = None
@@ -399,31 +395,3 @@ SHAPE_TYPES: dict[str, type[Shape]] = {
 AnyShape = Annotated[
     Circle | Sphere | Box | Cylinder | Cone | Ellipsoid | Prism | Annulus | Mesh, Field(discriminator="type")
 ]
-
-
-def outline_xy(shape, segments: int = 96) -> np.ndarray:
-    """Closed horizontal outline (m, 2) of a shape's footprint (the convex hull for meshes), for maps and fences."""
-    t = np.linspace(0, 2 * np.pi, segments + 1)
-    circle = np.column_stack([np.cos(t), np.sin(t)])
-    kind = shape.type
-    if kind in ("circle", "sphere", "cylinder"):
-        return np.asarray(shape.center)[:2] + shape.radius * circle
-    if kind == "cone":
-        return np.asarray(shape.base)[:2] + shape.radius * circle
-    if kind == "annulus":
-        return np.asarray(shape.center) + shape.r_outer * circle
-    if kind == "ellipsoid":
-        return np.asarray(shape.center)[:2] + circle * np.asarray(shape.radii)[:2]
-    if kind == "box":
-        (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
-        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], float)
-    if kind == "prism":
-        v = np.asarray(shape.vertices, float)
-        return np.vstack([v, v[:1]])
-    if kind == "mesh":
-        from scipy.spatial import ConvexHull
-
-        v = shape.vertices[:, :2]
-        hull = ConvexHull(v)
-        return np.vstack([v[hull.vertices], v[hull.vertices[:1]]])
-    raise TypeError(f"no outline for {kind}")

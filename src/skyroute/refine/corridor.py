@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.collision import SEGMENTS, circle_polygon, ellipse_polygon, fcl_geometry, triangulate_polygon
+from ..core.distance import sdf_gradient
 from ..core.geometry import (
     Annulus,
     Box,
@@ -32,7 +33,6 @@ from ..core.geometry import (
     Prism,
     Shape,
     Sphere,
-    sdf_gradient,
 )
 from ..core.scenario import Scenario
 

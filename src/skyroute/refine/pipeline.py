@@ -16,8 +16,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..core.geometry import path_length
+from ..core.params import Interval, check_option
 from ..core.plan import Plan
+from ..core.polyline import path_length
 from ..core.scenario import Scenario
 from ..errors import InfeasibleError, SolverError
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
@@ -47,14 +48,18 @@ def _progress(progress, stage: str, message: str) -> None:
         progress(stage, message)
 
 
+_OPTIONS = {
+    "time_limit": Interval(float, 0, finite=True),
+    "n_waypoints": Interval(int, 3, closed="left", allow_none=True),
+    "max_rounds": Interval(int, 1, closed="left"),
+    "margin": Interval(float, 0, closed="left", allow_none=True, finite=True),
+}
+
+
 def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple[str, ...]:
-    if isinstance(time_limit, bool) or not isinstance(time_limit, int | float) or not math.isfinite(time_limit) \
-            or time_limit <= 0:
-        raise ValueError(f"The 'time_limit' parameter of refine must be a float in the range (0, inf) seconds. "
-                         f"Got {time_limit!r} instead.")
-    if n_waypoints is not None and (not isinstance(n_waypoints, int | np.integer) or isinstance(n_waypoints, bool)
-                                    or n_waypoints < 3):
-        raise ValueError(f"The 'n_waypoints' parameter of refine must be an int in the range [3, inf). Got {n_waypoints!r} instead.")
+    given = {"time_limit": time_limit, "n_waypoints": n_waypoints, "max_rounds": max_rounds, "margin": margin}
+    for name, constraint in _OPTIONS.items():
+        check_option("refine", name, given[name], constraint)
     stages = tuple(stages)
     if not stages or any(s not in STAGES for s in stages) or list(stages) != sorted(stages, key=STAGES.index) \
             or len(set(stages)) != len(stages):
@@ -62,10 +67,6 @@ def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple
     if stages[0] != "resample":
         raise ValueError(f"The 'stages' parameter of refine must start with 'resample' (the later stages need its "
                          f"N waypoints). Got {stages!r} instead.")
-    if not isinstance(max_rounds, int | np.integer) or max_rounds < 1:
-        raise ValueError(f"The 'max_rounds' parameter of refine must be an int in the range [1, inf). Got {max_rounds!r} instead.")
-    if margin is not None and not (isinstance(margin, int | float) and math.isfinite(margin) and margin >= 0):
-        raise ValueError(f"The 'margin' parameter of refine must be a float in the range [0, inf). Got {margin!r} instead.")
     return stages
 
 
@@ -276,8 +277,9 @@ class _Run:
             ipopt_options: dict | None, max_rounds: int, cold_start: bool) -> _NlpOutcome:
         """The corridor NLP from ``start_path`` (and from ``second`` when the first start ends above the
         plan's cost or unverified); records the ``nlp`` stage."""
-        from .loop import Setup, optimise
+        from .loop import optimise
         from .model import is_cached
+        from .setup import Setup
 
         scenario, world, cost, margin = self.scenario, self.world, self.cost, self.margin
         t0 = time.perf_counter()

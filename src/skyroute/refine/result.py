@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from ..core.cost import CostBreakdown
-from ..core.geometry import path_length
 from ..core.plan import Plan
+from ..core.polyline import path_length
 from ..core.status import ResultStatus, SolverStats, TimedPath
 from ..encoding import to_jsonable
 from .verify import Verification

@@ -22,6 +22,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.params import Interval, Options, check_option
 from ..errors import BackendUnavailableError, ScenarioError
 from .results import USABLE_STATUSES, ResultsFile
 from .run import run_chunk
@@ -149,11 +150,15 @@ def _check_options(executor, cluster_address, workers, max_runs, chunk_size) -> 
         if executor not in ("dask", "process"):
             raise ScenarioError(f"a cluster address needs the dask executor, got executor={executor!r}", field="executor")
         executor = "dask"
-    if executor not in EXECUTORS:
-        raise ScenarioError(f"must be one of {list(EXECUTORS)}, got {executor!r}", field="executor")
-    for name, value in (("workers", workers), ("max_runs", max_runs), ("chunk_size", chunk_size)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < (0 if name == "max_runs" else 1)):
-            raise ScenarioError(f"must be a positive integer, got {value!r}", field=name)
+    checks = (("executor", executor, Options(tuple(EXECUTORS))),
+              ("workers", workers, Interval(int, 1, closed="left", allow_none=True)),
+              ("max_runs", max_runs, Interval(int, 0, closed="left", allow_none=True)),
+              ("chunk_size", chunk_size, Interval(int, 1, closed="left", allow_none=True)))
+    for name, value, constraint in checks:
+        try:
+            check_option("run_study", name, value, constraint)
+        except ValueError as exc:  # a study's options are part of what the user asked for, like its file
+            raise ScenarioError(str(exc)) from None
     return executor
 
 

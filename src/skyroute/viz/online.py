@@ -10,7 +10,7 @@ from matplotlib.animation import PillowWriter
 from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
-from ..core.geometry import outline_xy
+from ..core.outline import outline_xy
 from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, TRACK, composite, legend, legend_below, series
 from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save, spread_labels
 

@@ -9,7 +9,7 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 from matplotlib.patches import Rectangle
 
-from ..core.geometry import outline_xy as shape_outline
+from ..core.outline import outline_xy as shape_outline
 from .ground import ground_grid
 from .style import (
     BOUNDS,
