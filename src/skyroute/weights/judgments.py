@@ -10,10 +10,7 @@ import warnings
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numpy as np
-
 from ..checks import one_of
-from ..core.terms import Weights
 from ..errors import InconsistentJudgmentsError
 from .aggregate import aggregate_judgments, aggregate_priorities
 from .judgment_file import AGGREGATIONS as AGGREGATIONS
@@ -27,7 +24,6 @@ from .priorities import (
     AHPResult,
     InconsistentJudgmentsWarning,
     solve_ahp,
-    to_weights,
 )
 from .repair import Repair, suggest_repair
 
@@ -74,29 +70,20 @@ class ExpertReport:
 
 
 @dataclass(frozen=True, eq=False)
-class WeightsReport:
-    """The weights a judgments file yields, their consistency and, when inconsistent, the repair.
+class WeightsReport(AHPResult):
+    """The weights a judgments file yields, their consistency and, when inconsistent, the repair: an
+    :class:`~.priorities.AHPResult` with where it came from.
 
     For ``aggregation="aip"`` there is no group matrix: ``lambda_max``, ``ci`` and ``cr`` are those of
     the least consistent expert, since each expert's priorities enter the result directly.
     ``aggregation`` is None for a single-matrix file; ``experts`` is empty then.
     """
 
-    source: str
-    criteria: tuple[str, ...]
-    weights: np.ndarray
-    lambda_max: float
-    ci: float
-    cr: float
-    consistent: bool
-    method: str
-    aggregation: str | None
-    repair: tuple[RepairedJudgment, ...]
-    repaired_cr: float | None
-    experts: tuple[ExpertReport, ...]
-
-    def as_weights(self) -> Weights:
-        return to_weights(self.criteria, self.weights)
+    source: str = ""
+    aggregation: str | None = None
+    repair: tuple[RepairedJudgment, ...] = ()
+    repaired_cr: float | None = None
+    experts: tuple[ExpertReport, ...] = ()
 
     def to_dict(self) -> dict:
         return {
@@ -104,7 +91,7 @@ class WeightsReport:
             "criteria": list(self.criteria),
             "method": self.method,
             "aggregation": self.aggregation,
-            "weights": dict(zip(self.criteria, self.weights.tolist(), strict=True)),
+            "weights": self.as_dict(),
             "lambda_max": self.lambda_max,
             "ci": self.ci,
             "cr": self.cr,
@@ -176,8 +163,8 @@ def weights_from_file(
         r = _solve_checked(matrix, source, **options)
         repair = None if r.consistent else suggest_repair(matrix, cr_threshold)
         return WeightsReport(
-            source, r.criteria, r.weights, r.lambda_max, r.ci, r.cr, r.consistent, method, None,
-            _tagged(None, repair), None if repair is None else repair.cr, (),
+            r.criteria, r.weights, r.lambda_max, r.ci, r.cr, r.consistent, method, source=source,
+            repair=_tagged(None, repair), repaired_cr=None if repair is None else repair.cr,
         )  # fmt: skip
 
     agg = aggregation or judgments.aggregation
@@ -218,6 +205,6 @@ def weights_from_file(
             fix = suggest_repair(judgments.matrix, cr_threshold)
             repair, repaired_cr = _tagged(None, fix), fix.cr
     return WeightsReport(
-        source, judgments.criteria, weights, lambda_max, ci, cr, consistent, method, agg, repair, repaired_cr,
-        tuple(experts),
+        judgments.criteria, weights, lambda_max, ci, cr, consistent, method, source=source, aggregation=agg,
+        repair=repair, repaired_cr=repaired_cr, experts=tuple(experts),
     )  # fmt: skip
