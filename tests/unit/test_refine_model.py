@@ -26,7 +26,7 @@ KEYS = [
 @pytest.mark.parametrize("key", KEYS, ids=["2d-threat", "3d-hills", "3d-heightmap"])
 def test_structured_derivatives_match_casadi_ad(key):
     model = RefineNLP(key)
-    solver = model._solver
+    solver = model._solver_for(False, False)
     oracle = solver.oracle().expand()
     x, p = ca.SX.sym("x", model.n_variables), ca.SX.sym("p", model.parameters.size)
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", model.n_constraints)

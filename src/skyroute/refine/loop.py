@@ -50,7 +50,8 @@ class LoopOutcome:
 class _Rounds:
     """One model's rounds for one scenario: the parameters, bounds and corridor they share."""
 
-    def __init__(self, setup: Setup, world: CollisionWorld, reach: float, tolerances: Tolerances | None):
+    def __init__(self, setup: Setup, world: CollisionWorld, reach: float, tolerances: Tolerances | None,
+                 polish: bool = False):
         try:
             self.model, built = model_for(setup.key)
         except RuntimeError as exc:  # CasADi refuses an IPOPT option while building the solver
@@ -61,7 +62,7 @@ class _Rounds:
         self.p = setup.parameters(self.model)
         self.lbx, self.ubx, self.lbg, self.ubg = setup.bounds(self.model)
         self.corridor = Corridor(setup.scenario, setup.key.slots, reach)
-        self.built = built
+        self.built, self.polish = built, polish
 
     def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, deadline: float):
         """Planes at ``path``, one IPOPT solve from ``x`` (and multipliers ``lam``); tallies ``out``."""
@@ -70,7 +71,8 @@ class _Rounds:
         setup.set_planes(model, p, planes, clearance, chosen, self.corridor, path)
         lbx, ubx = setup.set_ground(model, p, path, self.lbx, self.ubx)
         out.planes = sum(len(c) for c in chosen)
-        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline)
+        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline,
+                          polish=self.polish and lam[0] is None)
         if sol.return_status == "Invalid_Option":  # a value IPOPT accepts by type but not at solve time
             raise ValueError(_rejected(setup.key.ipopt, "IPOPT returned Invalid_Option"))
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
@@ -106,16 +108,18 @@ class _Rounds:
 
 
 def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, reach: float, max_rounds: int,
-             deadline: float, tolerances: Tolerances | None = None, on_round=None) -> LoopOutcome:
+             deadline: float, tolerances: Tolerances | None = None, on_round=None,
+             polish: bool = False) -> LoopOutcome:
     """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or ``deadline``.
 
     Rounds continue from each other while the weighted cost (CostModel's, not the NLP's surrogate)
     improves by more than :data:`~.setup.CONVERGED`; the best round is then verified. If it does not
     verify (a piece outside its segment's slots was entered), that piece is pinned to the segment and
     the rounds go on from there. Returns the verified best, else the last solution with the reason it
-    is not usable. ``on_round(round, message)`` reports progress.
+    is not usable. ``on_round(round, message)`` reports progress; ``polish`` runs every solve to IPOPT's
+    tolerance, with no stop at its acceptable level.
     """
-    rounds = _Rounds(setup, world, reach, tolerances)
+    rounds = _Rounds(setup, world, reach, tolerances, polish)
     model = rounds.model
     path = np.asarray(start_path, float)
     x = setup.to_x(path)

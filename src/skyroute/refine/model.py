@@ -92,6 +92,12 @@ WARM_OPTIONS: dict[str, Any] = {
 iterate is already near a KKT point of a problem that changed only in its planes, and re-centring it
 (IPOPT's default mu_init = 0.1 and bound push) cost 100-300 iterations a round, against 10-40 warm."""
 
+POLISH_OPTIONS: dict[str, Any] = {"acceptable_iter": 0}
+"""Over the others for a refinement that stopped at IPOPT's acceptable level above the plan's cost: no
+acceptable stop. The early stop saves a third of the iterations on most worlds, but where the plan's
+straight line is a saddle of the objective it stopped on the way to the nearest minimum, above the
+plan (random 3D world 7: 0.0378 against the plan's 0.0332; run to tolerance, 0.0299)."""
+
 TERM_ORDER = ("length", "turn", "altitude", "threat", "obstacle", "no_fly")
 """Objective coefficients in parameter order (attack is a constraint here, not a cost)."""
 
@@ -202,15 +208,31 @@ class RefineNLP:
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
         self._callback = _deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
-        nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
-        common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
-                       "hess_lag": hess_lag, "iteration_callback": self._callback}
-        self._solver = ca.nlpsol("skyroute_refine", "ipopt", nlp, {"ipopt": opts, **common_opts})
-        warm = {**opts, **WARM_OPTIONS, **dict(key.ipopt)}
-        self._warm_solver = ca.nlpsol("skyroute_refine_warm", "ipopt", nlp, {"ipopt": warm, **common_opts})
+        self._nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
+        self._common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
+                             "hess_lag": hess_lag, "iteration_callback": self._callback}
+        self._solvers: dict[tuple[bool, bool], Any] = {}
+        for warm in (False, True):
+            self._solver_for(warm, False)
         self.n_variables = int(v.xvec.numel())
         self.n_constraints = int(gvec.numel())
         self.build_s = time.perf_counter() - t0
+
+    def _solver_for(self, warm: bool, polish: bool):
+        """The nlpsol for a cold or warm start, stopping at IPOPT's acceptable level or (``polish``) only at
+        its tolerance; each is about 4 ms to create on the shared functions, the polishing ones on demand."""
+        import casadi as ca
+
+        if (warm, polish) not in self._solvers:
+            opts = dict(self.ipopt_options)
+            if warm:
+                opts.update(WARM_OPTIONS)
+            if polish:
+                opts.update(POLISH_OPTIONS)
+            opts.update(dict(self.key.ipopt))
+            name = "skyroute_refine" + ("_warm" if warm else "") + ("_polish" if polish else "")
+            self._solvers[warm, polish] = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
+        return self._solvers[warm, polish]
 
     def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Constraint values at scaled ``x`` with parameters ``p``."""
@@ -218,17 +240,17 @@ class RefineNLP:
 
     def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
               ubg: np.ndarray, *, lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
-              deadline: float = math.inf) -> Solution:
+              deadline: float = math.inf, polish: bool = False) -> Solution:
         """One IPOPT solve from scaled ``x0``; stops at ``deadline`` (``time.perf_counter`` s). Never raises
         for a solver failure (the status says it). With multipliers ``lam_g0``, ``lam_x0`` (the previous
-        round's) the solve is warm-started (:data:`WARM_OPTIONS`)."""
+        round's) the solve is warm-started (:data:`WARM_OPTIONS`); with ``polish`` it runs to IPOPT's
+        tolerance (:data:`POLISH_OPTIONS`)."""
         self._callback.deadline = deadline
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        solver = self._solver
         if lam_g0 is not None:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
-            solver = self._warm_solver
+        solver = self._solver_for(lam_g0 is not None, polish)
         sol = solver(**args)
         elapsed = time.perf_counter() - t0
         stats = solver.stats()

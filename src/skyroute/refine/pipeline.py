@@ -292,11 +292,12 @@ class _Run:
                       ipopt_options=ipopt_options)
         _progress(self.progress, "nlp", "building the model" if not is_cached(setup.key) else "re-using the cached model")
 
-        def run(path, what):
+        def run(path, what, polish=False):
             _progress(self.progress, "nlp", f"from {what}")
             try:
                 return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, deadline=self.deadline,
-                                tolerances=self.tol, on_round=lambda r, msg: _progress(self.progress, "nlp", msg))
+                                tolerances=self.tol, on_round=lambda r, msg: _progress(self.progress, "nlp", msg),
+                                polish=polish)
             except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
                 raise SolverError(f"IPOPT failed to run: {exc}") from exc
 
@@ -305,6 +306,9 @@ class _Run:
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
         out_cost = cost.evaluate(out.waypoints).objective
+        if second is not None and len(second) == len(start_path) \
+                and np.max(np.abs(second - start_path)) <= 1e-6 * max(ref_len, 1.0):
+            second = None  # a straight plan: its even resampling is the first start again
         if second is not None and time.perf_counter() < self.deadline and (not out.verified or out_cost > plan_cost):
             # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
             # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
@@ -316,6 +320,19 @@ class _Run:
                                 f"{iterations} IPOPT iterations)")
                 alt.build_s, alt.built = out.build_s, out.built
                 out = alt
+        out_cost = cost.evaluate(out.waypoints).objective
+        early = any(h["status"] == "Solved_To_Acceptable_Level" for h in out.history)
+        if early and out_cost > plan_cost and time.perf_counter() < self.deadline:
+            # Above the plan after IPOPT stopped at its acceptable level: from a saddle of the objective
+            # (a straight plan) the early stop can land on the way down, above the plan. Once more from the
+            # smoothed plan, every solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
+            pol = run(start_path, "the smoothed plan, run to IPOPT's tolerance", polish=True)
+            iterations, solve_time, rounds = iterations + pol.iterations, solve_time + pol.solve_time_s, rounds + pol.rounds
+            if pol.verified and (not out.verified or cost.evaluate(pol.waypoints).objective < out_cost):
+                pol.message += (f" (run to IPOPT's tolerance after an acceptable-level stop above the plan's cost; "
+                                f"all starts took {rounds} rounds, {iterations} IPOPT iterations)")
+                pol.build_s, pol.built = out.build_s, out.built
+                out = pol
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
