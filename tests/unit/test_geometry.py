@@ -459,3 +459,28 @@ def test_segments_inside_a_solid_are_not_clear():
     assert got.tolist() == [False, True, False]
     d, _, which = wt.distance(np.array([[50.0, 50.0, 20.0], [50.0, 50.0, 70.0]]))
     assert d[0] < 0 < d[1] and which.tolist() == [0, 0]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("seed", range(5))
+def test_union_of_many_cheap_shapes_at_once_equals_the_minimum_of_each(dim, seed):
+    """union_sdf evaluates boxes and balls of one kind together (batch_sdf); the values are bit for bit
+    each shape's own sdf, minimised, for boxes with and without z bounds, inside and outside."""
+    rng = np.random.default_rng(seed)
+    shapes = []
+    for _ in range(int(rng.integers(2, 40))):
+        c = rng.uniform(0, 50, dim)
+        if rng.random() < 0.5:
+            half = rng.uniform(0.5, 5, dim)
+            lo, hi = (c - half).tolist(), (c + half).tolist()
+            if dim == 3 and rng.random() < 0.3:
+                lo, hi = lo[:2], hi[:2]  # extruded over all heights
+            shapes.append(Box(min=lo, max=hi))
+        else:
+            shapes.append((Circle if dim == 2 else Sphere)(center=c.tolist(), radius=float(rng.uniform(0.5, 5))))
+    p = rng.uniform(-5, 55, (3000, dim))
+    expected = np.min([s.sdf(p) for s in shapes], axis=0)
+    assert np.array_equal(union_sdf(shapes, p), expected)
+    capped = union_sdf(shapes, p, cap=2.0)
+    assert np.array_equal(capped[expected < 2.0], expected[expected < 2.0])
+    assert np.all(capped[expected >= 2.0] >= 2.0 - 1e-12)

@@ -172,9 +172,13 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
     dim = p.shape[1] if p.ndim == 2 else len(p)
     if cap is not None and p.ndim == 2 and len(shapes) >= _SWEEP_MIN_SHAPES and len(p) >= _SWEEP_MIN_POINTS:
         return _union_sdf_sweep(shapes, p, cap, zlim, out)
+    batches: dict[type, list] = {}
     for s in shapes:
         if cap is None or s._cheap:
-            out = np.minimum(out, s.sdf(p))
+            if p.ndim == 2 and hasattr(s, "batch_sdf"):
+                batches.setdefault(type(s), []).append(s)
+            else:
+                out = np.minimum(out, s.sdf(p))
             continue
         lo, hi = s.aabb(dim, zlim)
         gap2 = np.zeros(len(p))
@@ -191,7 +195,18 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
             out = np.minimum(out, d)
         else:
             out = np.minimum(out, np.maximum(gap, cap))
+    for kind, group in batches.items():
+        if len(group) == 1:
+            out = np.minimum(out, group[0].sdf(p))
+            continue
+        # Shapes of one kind at once; in blocks of points so the (points, shapes) arrays stay small.
+        step = max(1, _BATCH_ELEMENTS // len(group))
+        for i in range(0, len(p), step):
+            out[i : i + step] = np.minimum(out[i : i + step], kind.batch_sdf(group, p[i : i + step]))
     return out
+
+
+_BATCH_ELEMENTS = 1 << 18
 
 
 _SWEEP_MIN_SHAPES, _SWEEP_MIN_POINTS = 8, 4096  # below these the plain per-shape sweep is faster

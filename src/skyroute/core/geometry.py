@@ -81,6 +81,17 @@ class _Ball(Shape):
         p = _as_points(points, len(self.center))
         return dist_to(p, self.center) - self.radius
 
+    @staticmethod
+    def batch_sdf(balls, p: np.ndarray) -> np.ndarray:
+        """Distance (m) from points (n, d) to the nearest of ``balls``, (n,): ``sdf`` of each, at once."""
+        c = np.array([b.center for b in balls], float)  # (m, d)
+        r = np.array([b.radius for b in balls], float)
+        acc = None
+        for k in range(c.shape[1]):
+            d = p[:, k, None] - c[None, :, k]
+            acc = d * d if acc is None else acc + d * d
+        return (np.sqrt(acc) - r).min(axis=1)
+
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
         return c - self.radius, c + self.radius
@@ -135,6 +146,22 @@ class Box(Shape):
             qp = np.maximum(q, 0.0)
             out2 += qp * qp
         return np.sqrt(out2) + np.minimum(qmax, 0.0)
+
+    @staticmethod
+    def batch_sdf(boxes, p: np.ndarray) -> np.ndarray:
+        """Distance (m) from points (n, d) to the nearest of ``boxes``, (n,): ``sdf`` of each, at once."""
+        dim = p.shape[1]
+        corners = [b._corners(dim) for b in boxes]
+        lo = np.array([c[0] for c in corners])  # (m, d)
+        hi = np.array([c[1] for c in corners])
+        out2 = np.zeros((len(p), len(boxes)))
+        qmax = np.full_like(out2, -np.inf)
+        for k in range(dim):
+            q = np.maximum(lo[None, :, k] - p[:, k, None], p[:, k, None] - hi[None, :, k])
+            np.maximum(qmax, q, out=qmax)
+            qp = np.maximum(q, 0.0)
+            out2 += qp * qp
+        return (np.sqrt(out2) + np.minimum(qmax, 0.0)).min(axis=1)
 
     def aabb(self, dim, zlim):
         lo, hi = self._corners(dim)
