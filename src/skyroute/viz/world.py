@@ -177,102 +177,141 @@ def drawn_points(ax, *, step: float = 2.0) -> np.ndarray:
     return np.vstack(pts)
 
 
-def _covers(box, points: np.ndarray) -> bool:
+def _covers(box, points: np.ndarray, pad: float = 0.0) -> int:
+    # How many drawn points fall in ``box`` grown by ``pad`` px: a line's own width reaches past its centre.
     if len(points) == 0:
-        return False
+        return 0
     x, y = points[:, 0], points[:, 1]
-    return bool(np.any((x > box.x0) & (x < box.x1) & (y > box.y0) & (y < box.y1)))
+    return int(np.sum((x > box.x0 - pad) & (x < box.x1 + pad) & (y > box.y0 - pad) & (y < box.y1 + pad)))
 
 
 def _offsets(w: float, h: float, steps: int) -> list[tuple[float, float]]:
-    # Shifts of a label (px) by whole heights up and down and half widths sideways, nearest first.
-    cand = {(i * 0.6 * w, j * h) for i in range(-steps, steps + 1) for j in range(-steps, steps + 1)}
+    # Shifts of a label (px) by half heights up and down and quarter widths sideways, nearest first: coarser
+    # steps miss the gap beside a route that a wide tag fits in.
+    cand = {(i * 0.25 * w, j * 0.5 * h) for i in range(-2 * steps, 2 * steps + 1) for j in range(-2 * steps, 2 * steps + 1)}
     cand.discard((0.0, 0.0))
     return sorted(cand, key=lambda o: (np.hypot(o[0], o[1]), abs(o[0])))
 
 
-def spread_labels(ax, texts, *, steps: int = 8, avoid_lines: bool = True) -> int:
-    """Move labels until no two overlap and none covers a drawn line or marker (display space); returns
-    how many were moved.
+def _line_pad(ax) -> float:
+    # Half the widest drawn line (px) plus a gap of 2 px: a tag that only touches a route's edge still hides it.
+    widths = [ln.get_linewidth() for ln in ax.get_lines()
+              if ln.get_visible() and ln.get_gid() != "anchor" and not _is_none_style(ln.get_linestyle())]
+    return 0.5 * max(widths, default=0.0) * ax.figure.dpi / 72.0 + 2.0
 
-    A shape's tag that is larger than the shape goes above it (it would hide it). Each tag is then
-    shifted by whole heights and half widths, nearest first, to the first place inside the map that
-    is clear of the labels already placed and of every route, track and start/goal marker; failing
-    that, to the nearest place clear of labels only. Altitude tags (annotations at an offset from
-    their waypoint) move at most two steps, so they stay beside their point.
+
+class _Placer:
+    """Puts labels one by one where they overlap no label placed before and cover no drawn line (display px)."""
+
+    def __init__(self, ax, avoid_lines: bool):
+        from matplotlib.text import Annotation
+
+        self.ax, self.fig = ax, ax.figure
+        self.fig.canvas.draw()
+        self.renderer = self.fig.canvas.get_renderer()
+        self.lines = drawn_points(ax) if avoid_lines else np.empty((0, 2))
+        self.pad = _line_pad(ax)
+        self.frame = ax.get_window_extent(self.renderer)
+        self.placed: list = []
+        self.Annotation = Annotation
+
+    def box(self, t):
+        return t.get_window_extent(self.renderer).expanded(1.05, 1.1)
+
+    def shift(self, t, dx: float, dy: float) -> None:
+        if isinstance(t, self.Annotation):
+            ox, oy = t.xyann
+            t.xyann = (ox + dx * 72.0 / self.fig.dpi, oy + dy * 72.0 / self.fig.dpi)
+        else:
+            x0, y0 = self.ax.transData.transform(t.get_position())
+            t.set_position(self.ax.transData.inverted().transform((x0 + dx, y0 + dy)))
+
+    def footprint(self, t):
+        foot = getattr(t, "footprint", None)
+        if foot is None:
+            return None
+        (fx0, fy0), (fx1, fy1) = self.ax.transData.transform([foot[:2], foot[2:]])
+        return fx0, fy0, fx1, fy1
+
+    def fit_footprint(self, t, box):
+        """A tag wider than its shape first breaks before its altitude; one still larger goes above the shape."""
+        f = self.footprint(t)
+        if f is None:
+            return box, False
+        fx0, fy0, fx1, fy1 = f
+        if box.width > 0.95 * (fx1 - fx0) and " (top " in t.get_text():
+            t.set_text(t.get_text().replace(" (top ", "\n(top ", 1))
+            box = self.box(t)
+        if box.width > 0.95 * (fx1 - fx0) or box.height > 0.95 * (fy1 - fy0):
+            dx, dy = 0.5 * (fx0 + fx1) - 0.5 * (box.x0 + box.x1), fy1 + 2.0 - box.y0
+            self.shift(t, dx, dy)
+            return box.translated(dx, dy), True
+        return box, False
+
+    def pull_inside(self, t, box):
+        fr = self.frame
+        dx = max(0.0, fr.x0 - box.x0) - max(0.0, box.x1 - fr.x1)
+        dy = max(0.0, fr.y0 - box.y0) - max(0.0, box.y1 - fr.y1)
+        if dx or dy:
+            self.shift(t, dx, dy)
+            box = box.translated(dx, dy)
+        return box
+
+    def near(self, t, b, reach: float) -> bool:
+        """True when ``b`` lies within ``reach`` px of its tag's shape (or the tag has none)."""
+        f = self.footprint(t)
+        if f is None:
+            return True
+        fx0, fy0, fx1, fy1 = f
+        return max(0.0, fx0 - b.x1, b.x0 - fx1) <= reach and max(0.0, fy0 - b.y1, b.y0 - fy1) <= reach
+
+    def usable(self, b) -> bool:
+        fr = self.frame
+        inside = fr.x0 <= b.x0 and b.x1 <= fr.x1 and fr.y0 <= b.y0 and b.y1 <= fr.y1
+        return inside and not any(b.overlaps(p) for p in self.placed)
+
+    def best_offset(self, t, box, steps: int) -> tuple[float, float]:
+        """The nearest shift to a usable place clear of lines near the shape (within two, then four tag
+        heights); failing that, the usable place covering the fewest drawn points, near ones first."""
+        cands = [(0.0, 0.0), *_offsets(box.width, box.height, steps)]
+        ok = [o for o in cands if self.usable(box.translated(*o))]
+        covers = {o: _covers(box.translated(*o), self.lines, self.pad) for o in ok}
+        for reach in (2.0, 4.0):
+            hit = next((o for o in ok if not covers[o] and self.near(t, box.translated(*o), reach * box.height)), None)
+            if hit is not None:
+                return hit
+        if not ok:
+            return (0.0, 0.0)
+        return min(ok, key=lambda o: (covers[o], not self.near(t, box.translated(*o), 2.0 * box.height)))
+
+    def place(self, t, steps: int) -> int:
+        box, moved = self.fit_footprint(t, self.box(t))
+        box = self.pull_inside(t, box)  # a tag near the map's edge is pulled inside it first
+        o = self.best_offset(t, box, steps)
+        if o != (0.0, 0.0):
+            self.shift(t, *o)
+            box = box.translated(*o)
+            moved = True
+        self.placed.append(box)
+        return int(moved)
+
+
+def spread_labels(ax, texts, *, steps: int = 8, avoid_lines: bool = True) -> int:
+    """Move labels until no two overlap and none covers a drawn line or marker (display space, the lines'
+    width included); returns how many were moved.
+
+    A shape's tag wider than the shape breaks before its altitude; one still larger goes above the shape
+    (it would hide it). Each tag then goes to the nearest place inside the map clear of the labels placed
+    before and of every route, track and start/goal marker, within two (then four) tag heights of its
+    shape; failing that, to the place clear of labels that covers the least line. Altitude tags
+    (annotations at an offset from their waypoint) move at most two steps, so they stay beside their point.
     """
     if not texts:
         return 0
-    fig = ax.figure
-    fig.canvas.draw()
-    renderer = fig.canvas.get_renderer()
-    from matplotlib.text import Annotation
-
-    lines = drawn_points(ax) if avoid_lines else np.empty((0, 2))
-    frame = ax.get_window_extent(renderer)
-    inv = ax.transData.inverted()
-    to_points = 72.0 / fig.dpi
-    placed: list = []
-    moved = 0
-
-    def inside(b) -> bool:
-        return frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1
-
-    def shift(t, dx: float, dy: float) -> None:
-        if isinstance(t, Annotation):
-            ox, oy = t.xyann
-            t.xyann = (ox + dx * to_points, oy + dy * to_points)
-        else:
-            x0, y0 = ax.transData.transform(t.get_position())
-            t.set_position(inv.transform((x0 + dx, y0 + dy)))
-
+    placer = _Placer(ax, avoid_lines)
+    notes = [t for t in texts if isinstance(t, placer.Annotation)]
     # Altitude tags first: they belong to their waypoint, the shape tags have more room to move.
-    order = [t for t in texts if isinstance(t, Annotation)] + [t for t in texts if not isinstance(t, Annotation)]
-    for t in order:
-        note = isinstance(t, Annotation)
-        box = t.get_window_extent(renderer).expanded(1.05, 1.1)
-        foot = getattr(t, "footprint", None)
-        if foot is not None:
-            (fx0, fy0), (fx1, fy1) = ax.transData.transform([foot[:2], foot[2:]])
-            if box.width > 0.95 * (fx1 - fx0) or box.height > 0.95 * (fy1 - fy0):
-                dx, dy = 0.5 * (fx0 + fx1) - 0.5 * (box.x0 + box.x1), fy1 + 2.0 - box.y0
-                shift(t, dx, dy)
-                box = box.translated(dx, dy)
-                moved += 1
-        # A tag near the map's edge is pulled inside it first.
-        dx = max(0.0, frame.x0 - box.x0) - max(0.0, box.x1 - frame.x1)
-        dy = max(0.0, frame.y0 - box.y0) - max(0.0, box.y1 - frame.y1)
-        if dx or dy:
-            shift(t, dx, dy)
-            box = box.translated(dx, dy)
-
-        near = None
-        if foot is not None:  # a shape's tag stays within two of its heights of the shape, or it names nothing
-            (fx0, fy0), (fx1, fy1) = ax.transData.transform([foot[:2], foot[2:]])
-            reach = 2.0 * box.height
-
-            def near(b, fx0=fx0, fy0=fy0, fx1=fx1, fy1=fy1, reach=reach) -> bool:
-                gx = max(0.0, fx0 - b.x1, b.x0 - fx1)
-                gy = max(0.0, fy0 - b.y1, b.y0 - fy1)
-                return gx <= reach and gy <= reach
-
-        def free(b, strict: bool, near=near) -> bool:
-            return (inside(b) and not any(b.overlaps(p) for p in placed)
-                    and not (strict and (_covers(b, lines) or (near is not None and not near(b)))))
-
-        if free(box, True):
-            placed.append(box)
-            continue
-        cands = _offsets(box.width, box.height, 2 if note else steps)
-        best = next((o for o in cands if free(box.translated(*o), True)), None)
-        if best is None and not free(box, False):
-            best = next((o for o in cands if free(box.translated(*o), False)), None)
-        if best is not None:
-            shift(t, *best)
-            box = box.translated(*best)
-            moved += 1
-        placed.append(box)
-    return moved
+    return sum(placer.place(t, 2 if t in notes else steps) for t in notes + [t for t in texts if t not in notes])
 
 
 def plot_world(scenario, path) -> None:
