@@ -6,7 +6,7 @@ import numpy as np
 
 from ..core.polyline import climb_angles_deg, turn_angles_deg
 from .side import draw_side
-from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend, legend_below
+from .style import FONT_TITLE, LIMIT, PLAN, TRAJECTORY, legend, legend_below, reference_lines
 from .world import draw_route, draw_world, new_figure, save, spread_labels
 
 
@@ -36,14 +36,16 @@ def plot_trajectory(trajectory, plan=None, path=None):
     ax = axes[0][1]
     turns = turn_angles_deg(w)
     ax.plot(np.arange(1, len(turns) + 1), turns, ".-", color=TRAJECTORY["color"], lw=1.2, label="heading change")
-    ax.axhline(veh.max_turn_deg, label=f"max_turn_deg {veh.max_turn_deg:g}", **LIMIT)
+    limits = [(veh.max_turn_deg, f"max_turn_deg {veh.max_turn_deg:g}", LIMIT)]
     if three_d:
         climb = climb_angles_deg(w)
         ax.plot(np.arange(len(climb)) + 0.5, climb, ".-", color="tab:green", label="climb (segment)")
         climb_label = (f"max_climb_deg {veh.max_climb_deg:g}" if veh.climb_limit_deg == veh.max_climb_deg
                        else f"climb-rate limit {veh.climb_limit_deg:.1f}")
-        ax.axhline(veh.climb_limit_deg, color="tab:green", ls=":", label=climb_label)
-        ax.axhline(-veh.max_dive_deg, color="tab:olive", ls=":", label=f"-max_dive_deg {veh.max_dive_deg:g}")
+        limits += [(veh.climb_limit_deg, climb_label, {"color": "tab:green", "ls": ":"}),
+                   (-veh.max_dive_deg, f"-max_dive_deg {veh.max_dive_deg:g}", {"color": "tab:olive", "ls": ":"})]
+    # Equal limits (a turn limit of 30 and a climb limit of 30) would hide one another: one two-colour line.
+    reference_lines(ax, limits)
     ax.set_xlabel("waypoint")
     ax.set_ylabel("angle (deg)")
     ax.set_title("turn" + (" and climb" if three_d else "") + " against limits", fontsize=FONT_TITLE)

@@ -113,3 +113,34 @@ def legend_below(ax, ncols: int = 3):
     below = offset_copy(ax.transAxes, fig=ax.figure, y=-34, units="points")
     return ax.legend(handles, labels, fontsize=FONT_SMALL, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                      bbox_transform=below, ncols=min(ncols, len(handles)), framealpha=0.9)
+
+
+def reference_lines(ax, lines, *, tol: float | None = None) -> list:
+    """Draw horizontal reference lines, each ``(value, label, style)`` (``style``: ``ax.axhline`` keywords).
+
+    Lines closer than ``tol`` (data units; default 1% of the span of the drawn data and the values) would
+    be drawn over each other and only the top one seen: they become one line, dashed in the first one's
+    colour with its gaps in the second's, under one legend entry naming all of them. Returns the lines drawn.
+    """
+    if not lines:
+        return []
+    values = [float(v) for v, _, _ in lines]
+    lo, hi = ax.dataLim.intervaly if ax.has_data() else (min(values), max(values))
+    span = max(hi, *values) - min(lo, *values)
+    tol = 0.01 * span if tol is None else tol
+    groups: list[list] = []
+    for item in lines:  # in the order given, so the legend keeps it
+        group = next((g for g in groups if abs(float(item[0]) - float(g[0][0])) <= tol), None)
+        if group is None:
+            groups.append([item])
+        else:
+            group.append(item)
+    drawn = []
+    for group in groups:
+        value, label, style = group[0]
+        if len(group) == 1:
+            drawn.append(ax.axhline(value, label=label, **style))
+            continue
+        style = {**style, "ls": (0, (4.0, 4.0)), "gapcolor": group[1][2].get("color", "0.5")}
+        drawn.append(ax.axhline(value, label=" and ".join(lab for _, lab, _ in group), **style))
+    return drawn
