@@ -11,8 +11,8 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from ..core.geometry import outline_xy
-from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, TRACK, composite, legend, legend_below, series
-from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, plt, save, spread_labels
+from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, GOAL, START, TRACK, composite, legend, legend_below, series
+from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, place_markers, plt, save, spread_labels
 
 _PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))
 _MARKERS = {"detection": ("o", "#F0E442"), "replan_start": ("D", "#CC79A7"), "rejoin": ("^", "#009E73"),
@@ -90,6 +90,22 @@ def draw_events(ax, scenario, t: float, *, known: set[int] | None = None, at: di
     return artists
 
 
+def include(ax, artists, margin: float = 0.02) -> None:
+    """Widen ``ax``'s limits to the lines and polygons among ``artists`` (data units), ``margin`` of the span
+    beyond them: a moving obstacle's ghosts leave the world (a flight at the world's edge meets them there)."""
+    pts = [np.asarray(a.get_xy(), float) for a in artists if isinstance(a, PolygonPatch)]
+    pts += [np.asarray(a.get_xydata(), float) for a in artists if hasattr(a, "get_xydata")]
+    pts = [p for p in pts if p.ndim == 2 and len(p)]
+    if not pts:
+        return
+    xy = np.vstack(pts)
+    for k, (get, put) in enumerate(((ax.get_xlim, ax.set_xlim), (ax.get_ylim, ax.set_ylim))):
+        lo, hi = get()
+        pad = margin * (hi - lo)
+        a, b = float(xy[:, k].min()), float(xy[:, k].max())
+        put(min(lo, a - pad) if a < lo else lo, max(hi, b + pad) if b > hi else hi)
+
+
 def closest_approach(flight, event) -> tuple[float, float]:
     """``(time (s), distance (m))`` at which the flown path came closest to a moving event's centre."""
     p = _flown(flight)[:, :2]
@@ -114,7 +130,9 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
         from matplotlib.text import Annotation
 
         # Time marks join the labels spread apart at the end: the track's and the vehicle's may meet.
-        texts += [a for a in draw_tracks(ax, s, flight.flight_time_s) if isinstance(a, Annotation)]
+        tracks = draw_tracks(ax, s, flight.flight_time_s)
+        include(ax, tracks)
+        texts += [a for a in tracks if isinstance(a, Annotation)]
         if moving:
             texts += _vehicle_marks(ax, flight)
         for i, (tm, _) in moving.items():
@@ -134,15 +152,31 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
     p = _flown(flight)
     if len(p):
         ax.plot(p[:, 0], p[:, 1], label=f"flown ({flight.length:.1f} m)", zorder=4.5, **FLOWN)
-    named: set[str] = set()
-    for e in flight.events:
-        if e.kind.value in _MARKERS:
-            m, c = _MARKERS[e.kind.value]
-            name = _EVENT_NAMES[e.kind.value]
-            ax.plot(e.position[0], e.position[1], m, color=c, ms=7, mec="k", mew=0.6, zorder=5,
-                    label=None if name in named else name)
-            named.add(name)
+    _event_markers(ax, flight)
     return texts
+
+
+def _event_markers(ax, flight, size: float = 7.0) -> None:
+    # Events often share a place (a detection starts the replan there; the rejoin is at the goal): the later
+    # marker moves aside on a leader, or the first one hides under it.
+    from matplotlib.transforms import offset_copy
+
+    s = flight.scenario
+    events = [e for e in flight.events if e.kind.value in _MARKERS]
+    fixed = [(s.start_point[:2], START["ms"]), (s.goal_point[:2], GOAL["ms"])]
+    offsets = place_markers(ax, [e.position[:2] for e in events], [size] * len(events), fixed=fixed)
+    named: set[str] = set()
+    for e, off in zip(events, offsets, strict=True):
+        m, c = _MARKERS[e.kind.value]
+        name = _EVENT_NAMES[e.kind.value]
+        kw = {}
+        if off != (0.0, 0.0):
+            kw["transform"] = offset_copy(ax.transData, fig=ax.figure, x=off[0], y=off[1], units="points")
+            ax.annotate("", xy=e.position[:2], xytext=off, textcoords="offset points", zorder=4.9,
+                        arrowprops={"arrowstyle": "-", "color": "0.2", "lw": 0.7, "shrinkA": 0.5 * size, "shrinkB": 0})
+        ax.plot(e.position[0], e.position[1], m, color=c, ms=size, mec="k", mew=0.6, zorder=5,
+                label=None if name in named else name, **kw)
+        named.add(name)
 
 
 def _vehicle_marks(ax, flight, marks: int = 4) -> list:
@@ -269,6 +303,10 @@ def animate(flight, path, *, fps: int = 10, max_frames: int = 120, dpi: int = 12
     fig, axes = new_figure(1, width=7.2, height=max(3.0, 7.2 * float(span[1] / span[0]) + 0.6))
     ax = axes[0][0]
     draw_world(ax, s)
+    ghosts = draw_tracks(ax, s, t_end)  # the whole tracks once, for the limits: every frame then fits
+    include(ax, ghosts)
+    for a in ghosts:
+        a.remove()
     g = flight.global_path
     ax.plot(g[:, 0], g[:, 1], **{**GLOBAL, "lw": 1.0})
     trail, = ax.plot([], [], **FLOWN)

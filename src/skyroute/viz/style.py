@@ -20,6 +20,10 @@ NO_FLY = "#d9534f"
 THREAT = "#f0ad4e"
 TERRAIN = "#8c6d46"
 BOUNDS = "#222222"
+# The 3D view's terrain, low green to brown to dark brown: every stop at 3:1 or more against the white page
+# (WCAG's rule for graphics; the top view's paper-like ramp vanished there), light contour lines on it.
+TERRAIN_3D = ((0.0, "#6f8f4e"), (0.5, "#9c7c4c"), (1.0, "#7a5a3a"))
+TERRAIN_3D_CONTOUR = "#f4f1ea"
 
 # Line roles: keyword arguments for ``ax.plot`` (matplotlib) and the colours the 3D view reuses.
 PLAN = {"color": "#6c757d", "ls": "--", "lw": 1.4}

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.fcl_shapes import circle_polygon, extrude_polygon
 from .ground import ground_grid
-from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, THREAT, TRACK, TRAJECTORY
+from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, TERRAIN_3D, TERRAIN_3D_CONTOUR, THREAT, TRACK, TRAJECTORY
 
 _RING = 48  # facets of a round solid's circle: smooth on screen, small in the file
 
@@ -125,8 +125,9 @@ def figure_3d(scenario, *, plan=None, trajectory=None, flown=None, tracks_until:
     g = ground_grid(scenario, max_cells=120)
     if g is not None:
         x, y, z = g
-        traces.append(go.Surface(x=x, y=y, z=z, colorscale=[[0.0, "#f4f1ea"], [0.5, "#e3d6bd"], [1.0, "#c9ab7e"]], opacity=0.9, showscale=False, name="terrain",
-                                 showlegend=True, hoverinfo="skip", contours={"z": {"show": True, "width": 1, "color": "#6b5434"}}))
+        traces.append(go.Surface(x=x, y=y, z=z, colorscale=[list(stop) for stop in TERRAIN_3D], opacity=0.9,
+                                 showscale=False, name="terrain", showlegend=True, hoverinfo="skip",
+                                 contours={"z": {"show": True, "width": 1, "color": TERRAIN_3D_CONTOUR}}))
     for group, colour, opacity in (("obstacles", OBSTACLE, 0.85), ("no_fly", NO_FLY, 0.30)):
         for i, shape in enumerate(getattr(scenario, group)):
             verts, tris = shape_mesh(shape, zlim)

@@ -28,7 +28,7 @@ from .style import (
 )
 
 __all__ = ["NO_FLY", "OBSTACLE", "THREAT", "draw_world", "draw_hillshade", "new_figure", "plt", "save",
-           "legend", "shape_top", "label_point", "spread_labels"]
+           "legend", "shape_top", "label_point", "spread_labels", "place_markers"]
 
 _ALPHA = {"obstacles": 0.75, "no_fly": 0.35}
 
@@ -175,6 +175,37 @@ def drawn_points(ax, *, step: float = 2.0) -> np.ndarray:
             pts.append(d)
             pts += [d + r * u for u in ring]
     return np.vstack(pts)
+
+
+def place_markers(ax, points, sizes, *, fixed=(), rings: int = 3, gap: float = 3.5) -> list[tuple[float, float]]:
+    """Offsets (points) for markers at ``points`` (data, (n, 2)) of diameters ``sizes`` (pt), so that none is
+    drawn on another or on a ``fixed`` one (``(xy, size)`` pairs, e.g. start and goal), ``gap`` pt apart. A
+    marker that would be moves onto rings around its place (one, two, ... of the pair's half sizes and the gap
+    out), to the free spot with the fewest drawn lines; the caller draws a leader back to the true place."""
+    to_pt = 72.0 / ax.figure.dpi
+    lines = drawn_points(ax) * to_pt
+    placed = [(ax.transData.transform(np.asarray(xy, float)[:2]) * to_pt, float(sz)) for xy, sz in fixed]
+    angles = np.radians([90, 45, 135, 0, 180, 315, 225, 270])  # up first: the tags below a path stay clear
+    units = np.column_stack([np.cos(angles), np.sin(angles)])
+
+    def hits(c, size: float) -> list[float]:
+        return [sq for q, sq in placed if np.hypot(*(c - q)) < 0.5 * (size + sq) + gap]
+
+    offsets = []
+    for xy, size in zip(np.asarray(points, float).reshape(-1, 2), sizes, strict=True):
+        c = ax.transData.transform(xy) * to_pt
+        off = np.zeros(2)
+        first = hits(c, size)
+        for ring in range(1, rings + 1) if first else ():
+            r = ring * (0.5 * (size + max(first)) + gap)
+            cands = [u * r for u in units if not hits(c + u * r, size)]
+            if cands:
+                near = [int(np.sum(np.hypot(*(lines - (c + o)).T) < 0.5 * size)) for o in cands]
+                off = cands[int(np.argmin(near))]
+                break
+        placed.append((c + off, float(size)))
+        offsets.append((float(off[0]), float(off[1])))
+    return offsets
 
 
 def _covers(box, points: np.ndarray, pad: float = 0.0) -> int:
