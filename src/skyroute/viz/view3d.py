@@ -139,7 +139,7 @@ def figure_3d(scenario, *, plan=None, trajectory=None, flown=None, tracks_until:
         c = _as_3d([th.position])[0]
         verts, tris = _ellipsoid(c, [th.radius] * 3, z_floor=c[2])
         traces.append(_mesh_trace(go, verts, tris, name=f"threat {th.label(i)} range {th.radius:g} m", colour=THREAT,
-                                  opacity=0.15, group="threats", hover=f"{th.label(i)}: range {th.radius:g} m"))
+                                  opacity=0.25, group="threats", hover=f"{th.label(i)}: range {th.radius:g} m"))
     traces += _event_traces(go, scenario, plan, trajectory, tracks_until)
     for w, role, name in ((plan, PLAN, "plan"), (trajectory, TRAJECTORY, "trajectory"), (flown, TRAJECTORY, "flown")):
         if w is not None and len(w):
