@@ -309,7 +309,7 @@ def animate(flight, path, *, fps: int = 10, max_frames: int = 120, dpi: int = 12
         a.remove()
     g = flight.global_path
     ax.plot(g[:, 0], g[:, 1], **{**GLOBAL, "lw": 1.0})
-    trail, = ax.plot([], [], **FLOWN)
+    trail, = ax.plot([], [], zorder=4.5, **FLOWN)
     dot, = ax.plot([], [], "o", color=FLOWN["color"], ms=6, mec="k", mew=0.6, zorder=6)
     title = ax.set_title("", fontsize=FONT_TITLE)
     dynamic: list = []
@@ -323,8 +323,9 @@ def animate(flight, path, *, fps: int = 10, max_frames: int = 120, dpi: int = 12
             for k, r in enumerate(flight.pieces):
                 if r.time_s <= t:
                     w = r.waypoints
-                    dynamic += ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=2.0,
-                                       alpha=0.7)
+                    # The band of the still figure under the flown line: a thin piece over the trail mixed into olive.
+                    dynamic += ax.plot(w[:, 0], w[:, 1], "-", color=_PIECE_COLOURS[k % len(_PIECE_COLOURS)], lw=6.0,
+                                       alpha=0.45, zorder=4, solid_capstyle="round")
             upto = int(np.searchsorted(flight.times, t, side="right"))
             p = flown[: max(upto, 1)]
             trail.set_data(p[:, 0], p[:, 1])

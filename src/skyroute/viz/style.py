@@ -145,6 +145,7 @@ def reference_lines(ax, lines, *, tol: float | None = None) -> list:
         if len(group) == 1:
             drawn.append(ax.axhline(value, label=label, **style))
             continue
-        style = {**style, "ls": (0, (4.0, 4.0)), "gapcolor": group[1][2].get("color", "0.5")}
+        style = {**style, "ls": (0, (4.0, 4.0)), "lw": max(1.4, style.get("lw", 1.0)),  # wide enough to see both
+                 "gapcolor": group[1][2].get("color", "0.5")}
         drawn.append(ax.axhline(value, label=" and ".join(lab for _, lab, _ in group), **style))
     return drawn
