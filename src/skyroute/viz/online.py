@@ -11,7 +11,19 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from ..core.geometry import outline_xy
-from .style import FLOWN, FONT_SMALL, FONT_TITLE, GLOBAL, GOAL, START, TRACK, composite, legend, legend_below, series
+from .style import (
+    FLOWN,
+    FONT_SMALL,
+    FONT_TITLE,
+    GLOBAL,
+    GOAL,
+    START,
+    TRACK,
+    composite,
+    legend,
+    legend_below,
+    series,
+)
 from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, place_markers, plt, save, spread_labels
 
 _PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))

@@ -14,7 +14,18 @@ import numpy as np
 
 from ..core.fcl_shapes import circle_polygon, extrude_polygon
 from .ground import ground_grid
-from .style import GOAL, NO_FLY, OBSTACLE, PLAN, START, TERRAIN_3D, TERRAIN_3D_CONTOUR, THREAT, TRACK, TRAJECTORY
+from .style import (
+    GOAL,
+    NO_FLY,
+    OBSTACLE,
+    PLAN,
+    START,
+    TERRAIN_3D,
+    TERRAIN_3D_CONTOUR,
+    THREAT,
+    TRACK,
+    TRAJECTORY,
+)
 
 _RING = 48  # facets of a round solid's circle: smooth on screen, small in the file
 
