@@ -301,38 +301,12 @@ class _Run:
             except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
                 raise SolverError(f"IPOPT failed to run: {exc}") from exc
 
-        out = run(start_path, "the smoothed plan")
-        iterations, solve_time, rounds = out.iterations, out.solve_time_s, out.rounds
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        out_cost = cost.evaluate(out.waypoints).objective
         if second is not None and len(second) == len(start_path) \
                 and np.max(np.abs(second - start_path)) <= 1e-6 * max(ref_len, 1.0):
             second = None  # a straight plan: its even resampling is the first start again
-        if second is not None and time.perf_counter() < self.deadline and (not out.verified or out_cost > plan_cost):
-            # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
-            # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
-            # resampled evenly, stays in that basin.
-            alt = run(second, "the plan resampled evenly (second start)")
-            iterations, solve_time, rounds = iterations + alt.iterations, solve_time + alt.solve_time_s, rounds + alt.rounds
-            if alt.verified and (not out.verified or cost.evaluate(alt.waypoints).objective < out_cost):
-                alt.message += (f" (second start: the plan resampled evenly; both starts took {rounds} rounds, "
-                                f"{iterations} IPOPT iterations)")
-                alt.build_s, alt.built = out.build_s, out.built
-                out = alt
-        out_cost = cost.evaluate(out.waypoints).objective
-        early = any(h["status"] == "Solved_To_Acceptable_Level" for h in out.history)
-        if early and out_cost > plan_cost and time.perf_counter() < self.deadline:
-            # Above the plan after IPOPT stopped at its acceptable level: from a saddle of the objective
-            # (a straight plan) the early stop can land on the way down, above the plan. Once more from the
-            # smoothed plan, every solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
-            pol = run(start_path, "the smoothed plan, run to IPOPT's tolerance", polish=True)
-            iterations, solve_time, rounds = iterations + pol.iterations, solve_time + pol.solve_time_s, rounds + pol.rounds
-            if pol.verified and (not out.verified or cost.evaluate(pol.waypoints).objective < out_cost):
-                pol.message += (f" (run to IPOPT's tolerance after an acceptable-level stop above the plan's cost; "
-                                f"all starts took {rounds} rounds, {iterations} IPOPT iterations)")
-                pol.build_s, pol.built = out.build_s, out.built
-                out = pol
+        out, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.deadline)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
@@ -347,6 +321,41 @@ class _Run:
         # mostly means the start was poor (the same world often solves warm).
         return _NlpOutcome(out.message, out.binding, out.infeasible and not cold_start, iterations, solve_time,
                            rounds, extra)
+
+
+def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, deadline: float):
+    """The loop from ``start_path``; again from ``second`` and then polished (to IPOPT's tolerance) while
+    the result is unverified or above ``plan_cost``. Returns the best verified outcome (else the first)
+    and the iterations, solve time (s) and rounds of all starts."""
+    out = run(start_path, "the smoothed plan")
+    tally = [out.iterations, out.solve_time_s, out.rounds]
+
+    def above_plan(o) -> bool:
+        return not o.verified or cost.evaluate(o.waypoints).objective > plan_cost
+
+    def attempt(path, what: str, note: str, polish: bool = False):
+        nonlocal out
+        alt = run(path, what, polish)
+        tally[0], tally[1], tally[2] = tally[0] + alt.iterations, tally[1] + alt.solve_time_s, tally[2] + alt.rounds
+        if alt.verified and (not out.verified
+                             or cost.evaluate(alt.waypoints).objective < cost.evaluate(out.waypoints).objective):
+            alt.message += f" ({note}; all starts took {tally[2]} rounds, {tally[0]} IPOPT iterations)"
+            alt.build_s, alt.built = out.build_s, out.built
+            out = alt
+
+    if second is not None and time.perf_counter() < deadline and above_plan(out):
+        # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
+        # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
+        # resampled evenly, stays in that basin.
+        attempt(second, "the plan resampled evenly (second start)", "second start: the plan resampled evenly")
+    early = any(h["status"] == "Solved_To_Acceptable_Level" for h in out.history)
+    if early and cost.evaluate(out.waypoints).objective > plan_cost and time.perf_counter() < deadline:
+        # Above the plan after IPOPT stopped at its acceptable level: from a saddle of the objective
+        # (a straight plan) the early stop can land on the way down, above the plan. Once more from the
+        # smoothed plan, the cold solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
+        attempt(start_path, "the smoothed plan, run to IPOPT's tolerance",
+                "run to IPOPT's tolerance after an acceptable-level stop above the plan's cost", polish=True)
+    return out, *tally
 
 
 def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: bool, binding: str | None,
