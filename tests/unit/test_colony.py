@@ -11,7 +11,7 @@ import skyroute.core.planners.aca  # noqa: F401  (registers "aca")
 import skyroute.core.planners.aco  # noqa: F401  (registers "aco")
 from skyroute.core.plan import Status, Termination
 from skyroute.core.planners import REGISTRY, LatticeSearch, make_planner
-from skyroute.core.planners._colony import walk
+from skyroute.core.planners._colony_walk import walk
 from skyroute.core.planners.aca import AntColonyPotentialField
 from skyroute.core.planners.aco import AntColony
 from skyroute.core.planners.colony_model import ColonyGraph, inverse_eta, step_model, step_weights

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 import skyroute
 from skyroute.core.plan import Termination
 from skyroute.core.planners import LatticeSearch, make_planner
-from skyroute.core.planners._colony import walk
+from skyroute.core.planners._colony_walk import walk
 from skyroute.core.planners.aca import AntColonyPotentialField
 from skyroute.core.planners.aco import AntColony
 from skyroute.core.planners.colony_model import ColonyGraph, route_bias, step_model, step_weights

@@ -37,20 +37,18 @@ import numpy as np
 
 from ..plan import Plan, Status, Termination, iterations_to_converge
 from ..problem import Problem
+from ._colony_walk import walk
 from .base import Param, Planner
 from .colony_model import (
     TINY,
     ColonyGraph,
-    StepModel,
     inverse_eta,
-    power,
     route_bias,
     step_model,
     step_weights,
 )
 from .routes import distinct_routes
 
-_RACE_CHUNK = 16  # steps of exponential draws made at once
 _POOL_MAX = 200  # cheapest distinct walks examined for alternatives
 
 COLONY_PARAMS: dict[str, Param] = {
@@ -81,19 +79,6 @@ PAPER_DEFAULTS: dict[str, object] = {
     "distance": "euclidean", "turn_gain": 0.0, "alpha": 1.0, "beta": 5.0, "rho": 0.5, "xi": 0.1, "Q": 1.0,
     "tau0": 1.0, "tau_min": 0.05, "tau_max": 4.0, "restart_after": 0, "max_iterations": 50,
 }
-
-
-@dataclass
-class Walks:
-    """The ants of one iteration: node sequences, objectives, and which reached the goal."""
-
-    paths: np.ndarray  # (n_ants, max_steps + 1) node indices, -1 after the end
-    length: np.ndarray  # (n_ants,) number of nodes
-    score: np.ndarray  # (n_ants,) objective (inf for ants that did not arrive)
-    arrived: np.ndarray  # (n_ants,) bool
-
-    def nodes(self, ant: int) -> np.ndarray:
-        return self.paths[ant, : self.length[ant]]
 
 
 class ColonyPlanner(Planner):
@@ -314,119 +299,3 @@ class _Run:
     arrivals_last: int = 0
     restarts: int = 0
     guide: str = ""
-
-
-def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel, inv_factor: np.ndarray | None,
-         params: ColonyPlanner, rng: np.random.Generator, max_steps: int, bound: float = math.inf,
-         weights: np.ndarray | None = None) -> Walks:
-    """One iteration's walks, all ants advancing together, then the ACS local update of ``tau``.
-
-    ``tau`` is (n+1,) with the sink last; ``model`` from :func:`step_model`; ``inv_factor`` the
-    inverse of the strategy's factor from :func:`inverse_eta` (None: 1); ``weights`` from
-    :func:`step_weights` (the same numbers before the factor and pheromone, tabulated; None computes
-    them per step). The draw is an
-    exponential race, ``argmin E_s / w_s`` with ``E_s ~ Exp(1)``, which picks slot ``s`` with
-    probability ``w_s / sum(w)`` in two array operations. Every second step, a walk is abandoned when
-    its objective so far plus the state's cost-to-go lower bound exceeds ``bound`` (it cannot become the best).
-    """
-    # One function on purpose: this is the colony's hot loop (every ant step of every iteration), and the
-    # table lookups, the race and the bound share locals that helper calls would re-fetch per step.
-    lat = problem.lattice
-    n, k = lat.mask.shape
-    A = params.n_ants
-    goal = lat.goal
-    H = graph.turn.shape[0]
-    inf = math.inf
-    beta = params.beta
-    tau_w = tau if params.alpha == 1.0 else tau**params.alpha
-    if weights is not None:
-        # Tables per (node, previous heading, slot): a step is one lookup for its weights, one for the
-        # next node, one for the next table row and one for its score increment.
-        nbr3, next_row, gain = graph.lookup()
-        per_slot = 1.0 / tau_w.take(graph.nbr)  # (n+1, k): the factor and the pheromone of each move
-        if inv_factor is not None:
-            per_slot *= power(inv_factor.copy(), beta)
-        inv_w = (weights * per_slot[:, None, :]).ravel()
-    else:
-        move, offset, turn_w = model.move, model.offset.ravel(), model.turn.ravel()
-        nbr_f, head_f, edge_f, turn_f = graph.nbr.ravel(), graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
-    togo = model.togo
-    prune = math.isfinite(bound)
-    slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else math.inf
-    terminal = graph.terminal
-    track_course = bool(np.any(terminal != 0.0))
-
-    ar = np.arange(A)
-    ar_k = ar * k
-    slots = np.arange(k)
-    row0_flat = ar * (n + 1)
-    row0 = row0_flat[:, None]
-    blocked = np.zeros(A * (n + 1))  # +inf once an ant has visited a node (tabu)
-    blocked[row0_flat + lat.start] = np.inf
-    cur = np.full(A, lat.start)
-    row = cur * (H * k)  # table row of (node, previous heading 0)
-    live = np.ones(A, bool)
-    arrived = np.zeros(A, bool)
-    score = np.full(A, problem.objective_offset)
-    final = np.full(A, np.inf)
-    prev_h = np.zeros(A, np.int64)  # heading class of the previous edge (0: none)
-    last_h = np.zeros(A, np.int64)  # last edge with horizontal extent, for the final course
-    paths = np.full((A, max_steps + 1), -1, np.int64)
-    paths[:, 0] = lat.start
-    length = np.ones(A, np.int64)
-    race = None  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
-    # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
-    # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for step in range(max_steps):
-            if step % _RACE_CHUNK == 0:
-                race = np.maximum(rng.standard_exponential((_RACE_CHUNK, A, k)), 1e-300)  # > 0: no 0 * inf
-            nb = graph.nbr.take(cur, 0)
-            if weights is not None:
-                cost = inv_w.take(row[:, None] + slots)
-            else:
-                cost = move.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
-                cost -= offset.take(cur * H + prev_h)[:, None]
-                if inv_factor is not None:
-                    cost *= inv_factor.take(cur, 0)
-                cost = power(cost, beta)
-                cost /= tau_w.take(nb)
-            cost *= race[step % _RACE_CHUNK]
-            cost += blocked.take(row0 + nb)
-            slot = cost.argmin(1)
-            live &= cost.take(ar_k + slot) < inf  # a dead end: no unvisited usable neighbour
-            if weights is not None:
-                pick = row + slot
-                nxt = nbr3.take(pick)
-                score += gain.take(pick)
-                row = next_row.take(pick)
-                if track_course:
-                    h_new = row // k % H
-            else:
-                flat = cur * k + slot
-                nxt = nbr_f.take(flat)
-                h_new = head_f.take(flat)
-                score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
-                prev_h = h_new
-            if track_course:
-                last_h = np.where(h_new > 0, h_new, last_h)
-            blocked[row0_flat + nxt] = inf
-            paths[:, step + 1] = nxt
-            length += live
-            if prune and step & 1:
-                live &= score + togo.take(row // k if weights is not None else nxt * H + prev_h) <= slack
-            done = live & (nxt == goal)
-            if np.count_nonzero(done):
-                final[done] = score[done] + terminal.take(last_h[done])
-                arrived |= done
-                live &= ~done
-                if not np.count_nonzero(live):
-                    break
-            elif not np.count_nonzero(live):
-                break
-            cur = nxt
-    # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
-    walked = paths[:, 1:][np.arange(max_steps)[None, :] < (length - 1)[:, None]]
-    visits = np.bincount(walked, minlength=n + 1)
-    tau[:] = params.tau0 + (tau - params.tau0) * (1.0 - params.xi) ** visits
-    return Walks(paths, length, final, arrived)

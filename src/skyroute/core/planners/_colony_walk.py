@@ -1,0 +1,160 @@
+"""The colony's hot loop: one iteration's walks, all ants advancing together (the engine is in ``_colony``).
+
+An ant's state is ``node * H + h``, ``h`` the heading class of the edge it arrived by (0: none yet);
+on lattices small enough for :func:`~.colony_model.step_weights` every step is a handful of lookups in
+tables per (state, slot), built once per problem (:func:`_state_tables`) and, for the pheromone and
+the strategy's factor, once per iteration. Larger lattices compute the step weights per step from the
+:class:`~.colony_model.StepModel` instead; both give the same walks for the same draws.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..problem import Problem
+from .colony_model import ColonyGraph, StepModel, power
+
+if TYPE_CHECKING:
+    from ._colony import ColonyPlanner
+
+_RACE_CHUNK = 16  # steps of exponential draws made at once
+
+
+@dataclass
+class Walks:
+    """The ants of one iteration: node sequences, objectives, and which reached the goal."""
+
+    paths: np.ndarray  # (n_ants, max_steps + 1) node indices, -1 after the end
+    length: np.ndarray  # (n_ants,) number of nodes
+    score: np.ndarray  # (n_ants,) objective (inf for ants that did not arrive)
+    arrived: np.ndarray  # (n_ants,) bool
+
+    def nodes(self, ant: int) -> np.ndarray:
+        return self.paths[ant, : self.length[ant]]
+
+
+def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel, inv_factor: np.ndarray | None,
+         params: ColonyPlanner, rng: np.random.Generator, max_steps: int, bound: float = math.inf,
+         weights: np.ndarray | None = None) -> Walks:
+    """One iteration's walks, all ants advancing together, then the ACS local update of ``tau``.
+
+    ``tau`` is (n+1,) with the sink last; ``model`` from :func:`step_model`; ``inv_factor`` the
+    inverse of the strategy's factor from :func:`inverse_eta` (None: 1); ``weights`` from
+    :func:`step_weights` (the same numbers before the factor and pheromone, tabulated; None computes
+    them per step). The draw is an exponential race, ``argmin E_s / w_s`` with ``E_s ~ Exp(1)``, which
+    picks slot ``s`` with probability ``w_s / sum(w)`` in two array operations. Every second step, a
+    walk is abandoned when its objective so far plus the state's cost-to-go lower bound exceeds
+    ``bound`` (it cannot become the best).
+    """
+    # One function on purpose: this is the colony's hot loop (every ant step of every iteration, ~1 us
+    # per array operation on arrays of n_ants x k), and the lookups, the race and the bound share locals
+    # that helper calls would re-fetch per step.
+    lat = problem.lattice
+    n, k = lat.mask.shape
+    A = params.n_ants
+    H = graph.turn.shape[0]
+    goal, inf = lat.goal, math.inf
+    tau_w = tau if params.alpha == 1.0 else tau**params.alpha
+    tabulated = weights is not None
+    if tabulated:
+        nbr_rows, next_state, gain = _state_tables(problem, graph)
+        per_slot = 1.0 / tau_w.take(graph.nbr)  # (n+1, k): the factor and the pheromone of each move
+        if inv_factor is not None:
+            per_slot *= power(inv_factor.copy(), params.beta)
+        inv_w = (weights * per_slot[:, None, :]).reshape(-1, k)  # (state, slot)
+    else:
+        move, offset, turn_w = model.move, model.offset.ravel(), model.turn.ravel()
+        head_f, edge_f, turn_f = graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
+    togo, terminal = model.togo, graph.terminal
+    prune = math.isfinite(bound)
+    slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else inf
+    track_course = bool(np.any(terminal != 0.0))
+
+    ar_k = np.arange(A) * k
+    row0_flat = np.arange(A) * (n + 1)
+    row0 = np.repeat(row0_flat[:, None], k, 1)  # full (A, k): a same-shape add is cheaper than a broadcast
+    blocked = np.zeros(A * (n + 1))  # +inf once an ant has visited a node (tabu)
+    blocked[row0_flat + lat.start] = inf
+    cur = np.full(A, lat.start)
+    state = cur * H  # (node, previous heading 0)
+    prev_h = np.zeros(A, np.int64)  # per-step weights: heading class of the previous edge
+    last_h = np.zeros(A, np.int64)  # last edge with horizontal extent, for the final course
+    live = np.ones(A, bool)
+    arrived = np.zeros(A, bool)
+    score = np.full(A, problem.objective_offset)
+    final = np.full(A, inf)
+    paths = np.full((A, max_steps + 1), -1, np.int64)
+    paths[:, 0] = lat.start
+    length = np.ones(A, np.int64)
+    race = None  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
+    # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
+    # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for step in range(max_steps):
+            if step % _RACE_CHUNK == 0:
+                race = np.maximum(rng.standard_exponential((_RACE_CHUNK, A, k)), 1e-300)  # > 0: no 0 * inf
+            if tabulated:
+                nb = nbr_rows.take(state, 0)
+                cost = inv_w.take(state, 0)
+            else:
+                nb = graph.nbr.take(cur, 0)
+                cost = move.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
+                cost -= offset.take(state)[:, None]
+                if inv_factor is not None:
+                    cost *= inv_factor.take(cur, 0)
+                cost = power(cost, params.beta)
+                cost /= tau_w.take(nb)
+            cost *= race[step % _RACE_CHUNK]
+            cost += blocked.take(nb + row0)
+            slot = cost.argmin(1)
+            pick = ar_k + slot
+            live &= cost.take(pick) < inf  # a dead end: no unvisited usable neighbour
+            nxt = nb.take(pick)
+            if tabulated:
+                flat = state * k + slot
+                score += gain.take(flat)
+                state = next_state.take(flat)
+                if track_course:
+                    h_new = state % H
+            else:
+                flat = cur * k + slot
+                h_new = head_f.take(flat)
+                score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
+                prev_h = h_new
+                state = nxt * H + h_new
+                cur = nxt
+            if track_course:
+                last_h = np.where(h_new > 0, h_new, last_h)
+            blocked.put(row0_flat + nxt, inf)
+            paths[:, step + 1] = nxt
+            length += live
+            if prune and step & 1:
+                live &= score + togo.take(state) <= slack
+            at_goal = nxt == goal
+            if np.count_nonzero(at_goal):
+                at_goal &= live
+                final[at_goal] = score[at_goal] + terminal.take(last_h[at_goal])
+                arrived |= at_goal
+                live &= ~at_goal
+            if not np.count_nonzero(live):
+                break
+    # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
+    walked = paths[:, 1:][np.arange(max_steps)[None, :] < (length - 1)[:, None]]
+    visits = np.bincount(walked, minlength=n + 1)
+    tau[:] = params.tau0 + (tau - params.tau0) * (1.0 - params.xi) ** visits
+    return Walks(paths, length, final, arrived)
+
+
+def _state_tables(problem: Problem, graph: ColonyGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per (state, slot): the neighbour ((n+1) H, k), and flat, the next state and the score increment (cached)."""
+    def build():
+        nbr3, next_row, gain = graph.lookup()
+        k = graph.nbr.shape[1]
+        next_state = next_row // k
+        next_state.setflags(write=False)
+        return nbr3.reshape(-1, k), next_state, gain
+    return problem.cache("colony_state_tables", build)
