@@ -199,6 +199,8 @@ class ColonyPlanner(Planner):
         model = step_model(problem, self._kind(), self.turn_gain)
         run.guide = model.guide
         weights = step_weights(graph, model, self.beta)  # None on large lattices: computed per step
+        if weights is not None:
+            weights = np.ascontiguousarray(weights)  # the walk takes its rows per (node, heading) state
         factor = inv_factor = None
         first = True
         while not term.done(run.iterations, stall):

@@ -62,10 +62,10 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     tabulated = weights is not None
     if tabulated:
         nbr_rows, next_state, gain = _state_tables(problem, graph)
+        w_rows = np.ascontiguousarray(weights).reshape(-1, k)  # (state, slot)
         per_slot = 1.0 / tau_w.take(graph.nbr)  # (n+1, k): the factor and the pheromone of each move
         if inv_factor is not None:
             per_slot *= power(inv_factor.copy(), params.beta)
-        inv_w = (weights * per_slot[:, None, :]).reshape(-1, k)  # (state, slot)
     else:
         move, offset, turn_w = model.move, model.offset.ravel(), model.turn.ravel()
         head_f, edge_f, turn_f = graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
@@ -73,6 +73,8 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     prune = math.isfinite(bound)
     slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else inf
     track_course = bool(np.any(terminal != 0.0))
+    hops = graph.hops[lat.start]  # no ant, live or not, is on the goal before step hops - 1
+    first_arrival = int(hops) - 1 if math.isfinite(hops) else max_steps
 
     ar_k = np.arange(A) * k
     row0_flat = np.arange(A) * (n + 1)
@@ -99,7 +101,8 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
                 race = np.maximum(rng.standard_exponential((_RACE_CHUNK, A, k)), 1e-300)  # > 0: no 0 * inf
             if tabulated:
                 nb = nbr_rows.take(state, 0)
-                cost = inv_w.take(state, 0)
+                cost = w_rows.take(state, 0)
+                cost *= per_slot.take(cur, 0)  # per step: cheaper than a (state, slot) table per iteration
             else:
                 nb = graph.nbr.take(cur, 0)
                 cost = move.take(cur, 0) + turn_w.take(prev_h[:, None] * H + graph.heading.take(cur, 0))
@@ -126,7 +129,7 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
                 score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
                 prev_h = h_new
                 state = nxt * H + h_new
-                cur = nxt
+            cur = nxt
             if track_course:
                 last_h = np.where(h_new > 0, h_new, last_h)
             blocked.put(row0_flat + nxt, inf)
@@ -134,12 +137,13 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
             length += live
             if prune and step & 1:
                 live &= score + togo.take(state) <= slack
-            at_goal = nxt == goal
-            if np.count_nonzero(at_goal):
-                at_goal &= live
-                final[at_goal] = score[at_goal] + terminal.take(last_h[at_goal])
-                arrived |= at_goal
-                live &= ~at_goal
+            if step >= first_arrival:
+                at_goal = nxt == goal
+                if np.count_nonzero(at_goal):
+                    at_goal &= live
+                    final[at_goal] = score[at_goal] + terminal.take(last_h[at_goal])
+                    arrived |= at_goal
+                    live &= ~at_goal
             if not np.count_nonzero(live):
                 break
     # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
