@@ -37,7 +37,7 @@ import numpy as np
 
 from ..plan import Plan, Status, Termination, iterations_to_converge
 from ..problem import Problem
-from ._colony_walk import walk
+from ._colony_walk import Walks, walk
 from .base import Param, Planner
 from .colony_model import (
     TINY,
@@ -194,8 +194,6 @@ class ColonyPlanner(Planner):
         K = term.max_iterations if term.max_iterations is not None else self.max_iterations
         run = _Run(max_steps=int(min(lat.n_nodes, math.ceil(self.max_steps_factor * graph.hops[lat.start]))))
         tau = np.full(lat.n_nodes + 1, float(self.tau0))  # the last entry is the sink's (never drawn)
-        j_ref = None
-        stall = since = 0
         model = step_model(problem, self._kind(), self.turn_gain)
         run.guide = model.guide
         weights = step_weights(graph, model, self.beta)  # None on large lattices: computed per step
@@ -203,7 +201,7 @@ class ColonyPlanner(Planner):
             weights = np.ascontiguousarray(weights)  # the walk takes its rows per (node, heading) state
         factor = inv_factor = None
         first = True
-        while not term.done(run.iterations, stall):
+        while not term.done(run.iterations, run.stall):
             new_factor = self.eta_factor(problem, run.iterations, K)
             if bias is not None:  # the warm start fades with the iterations: a new factor each time
                 fade = max(K - run.iterations, 0) / max(K, 1)
@@ -213,32 +211,38 @@ class ColonyPlanner(Planner):
                 factor, inv_factor = new_factor, inverse_eta(graph, new_factor)
             walks = walk(graph, problem, tau, model, inv_factor, self, rng, run.max_steps, run.best_j, weights)
             run.iterations += 1
-            arrived = np.flatnonzero(walks.arrived)
-            run.arrivals_last = int(arrived.size)
-            if arrived.size:
-                order = arrived[np.argsort(walks.score[arrived], kind="stable")]
-                ib = int(order[0])
-                j_ib = float(walks.score[ib])
-                j_ref = j_ib if j_ref is None else j_ref
-                if run.best_nodes is None or j_ib < run.best_j - 1e-12 * max(1.0, abs(run.best_j)):
-                    run.best_nodes, run.best_j, stall = walks.nodes(ib).copy(), j_ib, 0
-                else:
-                    stall += 1
-                if self.n_alternatives:  # every distinct arrival is a candidate alternative route
-                    for ant in order:
-                        run.pool.setdefault(walks.nodes(int(ant)).tobytes(), float(walks.score[ant]))
-                self.update_pheromone(tau[:-1], walks.nodes(ib), j_ib, run.best_nodes, run.best_j, j_ref)
-                run.hist_mean.append(float(walks.score[arrived].mean()))
-            else:
-                stall += 1
-                run.hist_mean.append(math.nan)
-            run.hist_best.append(run.best_j)
-            since = 0 if stall == 0 else since + 1
-            if self.restart_after and since >= self.restart_after:
+            self._absorb(run, walks, tau)
+            run.since = 0 if run.stall == 0 else run.since + 1
+            if self.restart_after and run.since >= self.restart_after:
                 tau[:] = self.tau0  # MMAS trail reinitialisation: the colony has stagnated; the best path is kept
-                since = 0
+                run.since = 0
                 run.restarts += 1
         return run
+
+    def _absorb(self, run: _Run, walks: Walks, tau: np.ndarray) -> None:
+        """One iteration's walks into ``run`` (best, stall count, alternatives pool, history) and ``tau`` (Eq. 17)."""
+        arrived = np.flatnonzero(walks.arrived)
+        run.arrivals_last = int(arrived.size)
+        if not arrived.size:
+            run.stall += 1
+            run.hist_mean.append(math.nan)
+            run.hist_best.append(run.best_j)
+            return
+        order = arrived[np.argsort(walks.score[arrived], kind="stable")]
+        ib = int(order[0])
+        j_ib = float(walks.score[ib])
+        run.j_ref = j_ib if run.j_ref is None else run.j_ref
+        if run.best_nodes is None or j_ib < run.best_j - 1e-12 * max(1.0, abs(run.best_j)):
+            run.best_nodes, run.best_j, run.stall = walks.nodes(ib).copy(), j_ib, 0
+        else:
+            run.stall += 1
+        if self.n_alternatives:  # every distinct arrival is a candidate alternative route
+            lengths, scores = walks.length[order].tolist(), walks.score[order].tolist()
+            for ant, n_nodes, j in zip(order.tolist(), lengths, scores, strict=True):
+                run.pool.setdefault(walks.paths[ant, :n_nodes].tobytes(), j)
+        self.update_pheromone(tau[:-1], walks.nodes(ib), j_ib, run.best_nodes, run.best_j, run.j_ref)
+        run.hist_mean.append(float(walks.score[arrived].mean()))
+        run.hist_best.append(run.best_j)
 
     def walk_log10_probability(self, problem: Problem, nodes: np.ndarray) -> float:
         """log10 of the probability that one ant of the first iteration (``tau = tau0`` everywhere) walks ``nodes``.
@@ -297,6 +301,9 @@ class _Run:
     best_j: float = math.inf
     hist_best: list = field(default_factory=list)
     hist_mean: list = field(default_factory=list)
+    j_ref: float | None = None  # the first iteration's best objective: deposits are Q j_ref / J
+    stall: int = 0  # iterations without improvement
+    since: int = 0  # iterations without improvement since the last restart
     pool: dict = field(default_factory=dict)  # node indices (int64 bytes) -> objective of walks that arrived (alternatives)
     arrivals_last: int = 0
     restarts: int = 0

@@ -9,6 +9,7 @@ the strategy's factor, once per iteration. Larger lattices compute the step weig
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -72,13 +73,11 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     togo, terminal = model.togo, graph.terminal
     prune = math.isfinite(bound)
     slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else inf
-    track_course = bool(np.any(terminal != 0.0))
+    track_course = problem.cache("colony_track_course", lambda: bool(np.any(terminal != 0.0)))
     hops = graph.hops[lat.start]  # no ant, live or not, is on the goal before step hops - 1
     first_arrival = int(hops) - 1 if math.isfinite(hops) else max_steps
 
-    ar_k = np.arange(A) * k
-    row0_flat = np.arange(A) * (n + 1)
-    row0 = np.repeat(row0_flat[:, None], k, 1)  # full (A, k): a same-shape add is cheaper than a broadcast
+    ar_k, row0_flat, row0 = _ant_offsets(A, n + 1, k)
     blocked = np.zeros(A * (n + 1))  # +inf once an ant has visited a node (tabu)
     blocked[row0_flat + lat.start] = inf
     cur = np.full(A, lat.start)
@@ -93,12 +92,14 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     paths[:, 0] = lat.start
     length = np.ones(A, np.int64)
     race = None  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
+    step = -1
     # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
     # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for step in range(max_steps):
             if step % _RACE_CHUNK == 0:
-                race = np.maximum(rng.standard_exponential((_RACE_CHUNK, A, k)), 1e-300)  # > 0: no 0 * inf
+                race = rng.standard_exponential((_RACE_CHUNK, A, k))
+                np.maximum(race, 1e-300, out=race)  # > 0: no 0 * inf
             if tabulated:
                 nb = nbr_rows.take(state, 0)
                 cost = w_rows.take(state, 0)
@@ -147,10 +148,21 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
             if not np.count_nonzero(live):
                 break
     # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
-    walked = paths[:, 1:][np.arange(max_steps)[None, :] < (length - 1)[:, None]]
-    visits = np.bincount(walked, minlength=n + 1)
-    tau[:] = params.tau0 + (tau - params.tau0) * (1.0 - params.xi) ** visits
+    walked = paths[:, 1 : step + 2][np.arange(step + 1)[None, :] < (length - 1)[:, None]]
+    visits = np.bincount(walked, minlength=n + 1)  # <= n_ants: a walk visits a node once
+    tau[:] = params.tau0 + (tau - params.tau0) * _decay(1.0 - params.xi, A).take(visits)
     return Walks(paths, length, final, arrived)
+
+
+@functools.lru_cache(maxsize=16)
+def _ant_offsets(n_ants: int, n1: int, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each ant's offset in a flat (n_ants, k) array, in its (n1,) tabu row, and that one as a full (n_ants, k)."""
+    ar_k = np.arange(n_ants) * k
+    row0_flat = np.arange(n_ants) * n1
+    row0 = np.repeat(row0_flat[:, None], k, 1)  # full: a same-shape add is cheaper than a broadcast one
+    for x in (ar_k, row0_flat, row0):
+        x.setflags(write=False)
+    return ar_k, row0_flat, row0
 
 
 def _state_tables(problem: Problem, graph: ColonyGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,3 +174,11 @@ def _state_tables(problem: Problem, graph: ColonyGraph) -> tuple[np.ndarray, np.
         next_state.setflags(write=False)
         return nbr3.reshape(-1, k), next_state, gain
     return problem.cache("colony_state_tables", build)
+
+
+@functools.lru_cache(maxsize=16)
+def _decay(base: float, n_ants: int) -> np.ndarray:
+    """``base ** v`` for ``v = 0 .. n_ants`` (the same numbers as ``base ** visits``, looked up)."""
+    out = base ** np.arange(n_ants + 1)
+    out.setflags(write=False)
+    return out

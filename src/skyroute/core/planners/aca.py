@@ -57,7 +57,15 @@ class AntColonyPotentialField(ColonyPlanner):
         so the factor is ``1 + a_eff lam |F| cos+ d(j, G) / r``.
         """
         along, a = self._field(problem)
-        a_eff = np.maximum(_A_FLOOR, a * max(K - iteration, 0) / max(K, 1))
+        fade = max(K - iteration, 0) / max(K, 1)
+        if float(a.max()) * fade <= _A_FLOOR:  # every node at the floor: one factor for the rest of the run,
+            # kept, so the engine sees the same object and reuses its inverse
+            key = ("aca_floor_factor", self.heuristic, self.lam, *self._field_key())
+            return problem.cache(key, lambda: _read_only(self._factor(problem, along, np.maximum(_A_FLOOR, a * fade))))
+        return self._factor(problem, along, np.maximum(_A_FLOOR, a * fade))
+
+    def _factor(self, problem: Problem, along: np.ndarray, a_eff: np.ndarray) -> np.ndarray:
+        """Eq. 24's factor (n, k) for the control factors ``a_eff`` (n,)."""
         if self.heuristic == "paper":
             return 1.0 + (self.lam * a_eff)[:, None] * along * self._dist_steps(problem)
         return 1.0 + (self.lam * a_eff)[:, None] * along
@@ -73,8 +81,15 @@ class AntColonyPotentialField(ColonyPlanner):
 
     def _field(self, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         """(``|F_i| max(cos theta_ij, 0)`` scaled, (n, k); ``min(1, d(i, G) / D)``, (n,)), cached."""
-        key = ("aca_field", self.k_a, self.k_r, self.d0, self.d_th, self.D_factor)
-        return problem.cache(key, lambda: _potential_field(problem, self.k_a, self.k_r, self.d0, self.d_th, self.D_factor))
+        return problem.cache(("aca_field", *self._field_key()), lambda: _potential_field(problem, *self._field_key()))
+
+    def _field_key(self) -> tuple[float, ...]:
+        return self.k_a, self.k_r, self.d0, self.d_th, self.D_factor
+
+
+def _read_only(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
 
 
 def _potential_field(problem: Problem, k_a: float, k_r: float, d0: float, d_th: float, D_factor: float):
