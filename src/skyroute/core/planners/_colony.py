@@ -16,9 +16,9 @@ Two heuristics (the ``heuristic`` parameter):
   turn allowance (Eq. 3's ``K_T`` penalty as a hard rule, formulas.md §3.3); pheromone update of
   Eq. 17 on the iteration-best and global-best paths with the defaults in :data:`PAPER_DEFAULTS`.
 
-Implementation: all ants advance together (an exponential race draws every ant's next node at once);
-ants that arrive or get stuck keep stepping with ``live = False``; walks are scored exactly while they
-go (``Problem.edge_objective`` plus turn and terminal objectives, what ``CostModel.evaluate(path)``
+Implementation (the walk: :mod:`._colony_walk`): all ants advance together (an exponential race draws
+every ant's next node at once); ants that arrive or get stuck keep stepping with ``live = False``;
+walks are scored exactly while they go (``Problem.edge_objective`` plus turn and terminal objectives, what ``CostModel.evaluate(path)``
 gives before clipping); deposits are ``Q * J_ref / J`` with ``J_ref`` the first iteration's best, so the
 pheromone parameters are dimensionless; ``tau`` stays in ``[tau_min, tau_max]`` (MAX-MIN bounds) and
 is reset to ``tau0`` after ``restart_after`` iterations without improvement; a walk that cannot beat the

@@ -53,26 +53,22 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     """
     # One function on purpose: this is the colony's hot loop (every ant step of every iteration, ~1 us
     # per array operation on arrays of n_ants x k), and the lookups, the race and the bound share locals
-    # that helper calls would re-fetch per step.
+    # that helper calls would re-fetch per step. Set-up and the local update are helpers (once a walk).
     lat = problem.lattice
     n, k = lat.mask.shape
-    A = params.n_ants
-    H = graph.turn.shape[0]
-    goal, inf = lat.goal, math.inf
+    A, H = params.n_ants, graph.turn.shape[0]
+    goal, inf = np.int64(lat.goal), math.inf
     tau_w = tau if params.alpha == 1.0 else tau**params.alpha
     tabulated = weights is not None
     if tabulated:
-        nbr_rows, next_state, gain = _state_tables(problem, graph)
-        w_rows = np.ascontiguousarray(weights).reshape(-1, k)  # (state, slot)
-        per_slot = 1.0 / tau_w.take(graph.nbr)  # (n+1, k): the factor and the pheromone of each move
-        if inv_factor is not None:
-            per_slot *= power(inv_factor.copy(), params.beta)
+        nbr_rows, next_state, gain, w_rows, per_slot = _iteration_tables(problem, graph, weights, tau_w,
+                                                                         inv_factor, params.beta)
     else:
         move, offset, turn_w = model.move, model.offset.ravel(), model.turn.ravel()
         head_f, edge_f, turn_f = graph.heading.ravel(), graph.edge.ravel(), graph.turn.ravel()
     togo, terminal = model.togo, graph.terminal
     prune = math.isfinite(bound)
-    slack = bound + 1e-9 * max(1.0, abs(bound)) if prune else inf
+    slack = np.float64(bound + 1e-9 * max(1.0, abs(bound)) if prune else inf)  # numpy scalars compare faster
     track_course = problem.cache("colony_track_course", lambda: bool(np.any(terminal != 0.0)))
     hops = graph.hops[lat.start]  # no ant, live or not, is on the goal before step hops - 1
     first_arrival = int(hops) - 1 if math.isfinite(hops) else max_steps
@@ -84,15 +80,12 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
     state = cur * H  # (node, previous heading 0)
     prev_h = np.zeros(A, np.int64)  # per-step weights: heading class of the previous edge
     last_h = np.zeros(A, np.int64)  # last edge with horizontal extent, for the final course
-    live = np.ones(A, bool)
-    arrived = np.zeros(A, bool)
-    score = np.full(A, problem.objective_offset)
-    final = np.full(A, inf)
+    live, arrived = np.ones(A, bool), np.zeros(A, bool)
+    score, final = np.full(A, problem.objective_offset), np.full(A, inf)
     paths = np.full((A, max_steps + 1), -1, np.int64)
     paths[:, 0] = lat.start
     length = np.ones(A, np.int64)
-    race = None  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
-    step = -1
+    race, step = None, -1  # exponential draws, _RACE_CHUNK steps at a time (most walks end long before max_steps)
     # Ants that have arrived or are stuck keep stepping with live = False (cheaper than compacting
     # arrays); nothing they do after that counts, and an arrival's score is frozen in ``final``.
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -116,20 +109,18 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
             cost += blocked.take(nb + row0)
             slot = cost.argmin(1)
             pick = ar_k + slot
-            live &= cost.take(pick) < inf  # a dead end: no unvisited usable neighbour
+            live &= np.isfinite(cost.take(pick))  # a dead end: no unvisited usable neighbour
             nxt = nb.take(pick)
             if tabulated:
                 flat = state * k + slot
                 score += gain.take(flat)
                 state = next_state.take(flat)
-                if track_course:
-                    h_new = state % H
+                h_new = state % H if track_course else None
             else:
                 flat = cur * k + slot
                 h_new = head_f.take(flat)
                 score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
-                prev_h = h_new
-                state = nxt * H + h_new
+                prev_h, state = h_new, nxt * H + h_new
             cur = nxt
             if track_course:
                 last_h = np.where(h_new > 0, h_new, last_h)
@@ -147,11 +138,32 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
                     live &= ~at_goal
             if not np.count_nonzero(live):
                 break
-    # ACS local update (Eq. 16), once per ant per node it passed: tau <- (1 - xi) tau + xi tau0.
-    walked = paths[:, 1 : step + 2][np.arange(step + 1)[None, :] < (length - 1)[:, None]]
-    visits = np.bincount(walked, minlength=n + 1)  # <= n_ants: a walk visits a node once
-    tau[:] = params.tau0 + (tau - params.tau0) * _decay(1.0 - params.xi, A).take(visits)
+    _local_update(tau, paths[:, 1 : step + 2], length - 1, params)
     return Walks(paths, length, final, arrived)
+
+
+def _iteration_tables(problem: Problem, graph: ColonyGraph, weights: np.ndarray, tau_w: np.ndarray,
+                      inv_factor: np.ndarray | None, beta: float) -> tuple[np.ndarray, ...]:
+    """The tabulated walk's tables: per problem (:func:`_state_tables`) and, per iteration, ``per_slot``.
+
+    ``per_slot`` (n+1, k) is the pheromone and the strategy's factor of each move, ``tau_j^-alpha
+    inv_factor^beta``; the walk multiplies the rows of ``w_rows`` (``weights`` per (state, slot)) by it.
+    """
+    k = graph.nbr.shape[1]
+    per_slot = 1.0 / tau_w.take(graph.nbr)
+    if inv_factor is not None:
+        per_slot *= power(inv_factor.copy(), beta)
+    return (*_state_tables(problem, graph), np.ascontiguousarray(weights).reshape(-1, k), per_slot)
+
+
+def _local_update(tau: np.ndarray, steps: np.ndarray, n_steps: np.ndarray, params: ColonyPlanner) -> None:
+    """ACS local update (Eq. 16) in place, once per ant per node it entered: ``tau <- (1 - xi) tau + xi tau0``.
+
+    ``steps`` (n_ants, m): the nodes entered, of which the first ``n_steps`` of each row count.
+    """
+    walked = steps[np.arange(steps.shape[1])[None, :] < n_steps[:, None]]
+    visits = np.bincount(walked, minlength=tau.size)  # <= n_ants: a walk enters a node once
+    tau[:] = params.tau0 + (tau - params.tau0) * _decay(1.0 - params.xi, params.n_ants).take(visits)
 
 
 @functools.lru_cache(maxsize=16)
