@@ -69,6 +69,16 @@ def test_paper_mode_never_turns_beyond_the_lattice_allowance(name, paper_2d):
         assert plan.cost.objective >= optimum - 1e-9
 
 
+def test_paper_aca_result_is_pinned(paper_2d):
+    """Seed 0, 30 ants x 50 iterations (the benchmark's budget): the walk's optimisations keep every draw."""
+    plan = make_planner("aca", heuristic="paper", n_ants=30).plan(paper_2d, termination=Termination(max_iterations=50),
+                                                                  seed=0)
+    assert plan.cost.objective == pytest.approx(0.2758975207519066, rel=1e-12, abs=1e-12)
+    assert len(plan.waypoints) == 26
+    assert (plan.iterations, plan.iterations_to_converge) == (50, 33)
+    assert plan.extra["alternative_objectives"] == pytest.approx([0.6336928434883846, 0.8516438550713264], rel=1e-12)
+
+
 def test_paper_aca_adds_the_field_term_to_one_over_d(paper_2d):
     """Eq. 24 as written: eta* = r/d(j) + a_eff lam |F| cos+, against the default mode's eta (1 + a_eff lam |F| cos+).
 

@@ -18,8 +18,8 @@ Two heuristics (the ``heuristic`` parameter):
 
 Implementation (the walk: :mod:`._colony_walk`): all ants advance together (an exponential race draws
 every ant's next node at once); ants that arrive or get stuck keep stepping with ``live = False``;
-walks are scored exactly while they go (``Problem.edge_objective`` plus turn and terminal objectives, what ``CostModel.evaluate(path)``
-gives before clipping); deposits are ``Q * J_ref / J`` with ``J_ref`` the first iteration's best, so the
+walks are scored exactly while they go (``Problem.edge_objective`` plus turn and terminal objectives,
+what ``CostModel.evaluate(path)`` gives before clipping); deposits are ``Q * J_ref / J`` with ``J_ref`` the first iteration's best, so the
 pheromone parameters are dimensionless; ``tau`` stays in ``[tau_min, tau_max]`` (MAX-MIN bounds) and
 is reset to ``tau0`` after ``restart_after`` iterations without improvement; a walk that cannot beat the
 best so far (objective plus the lower bound on the rest) is abandoned. How the defaults were chosen is
