@@ -2,8 +2,8 @@
 
 An ant's state is ``node * H + h``, ``h`` the heading class of the edge it arrived by (0: none yet);
 on lattices small enough for :func:`~.colony_model.step_weights` every step is a handful of lookups in
-tables per (state, slot), built once per problem (:func:`_state_tables`) and, for the pheromone and
-the strategy's factor, once per iteration. Larger lattices compute the step weights per step from the
+tables per (state, slot), built once per problem (:func:`_state_tables`), and one per (node, slot) of
+the pheromone and the strategy's factor, built once per iteration. Larger lattices compute the step weights per step from the
 :class:`~.colony_model.StepModel` instead; both give the same walks for the same draws.
 """
 
@@ -29,7 +29,7 @@ _RACE_CHUNK = 16  # steps of exponential draws made at once
 class Walks:
     """The ants of one iteration: node sequences, objectives, and which reached the goal."""
 
-    paths: np.ndarray  # (n_ants, max_steps + 1) node indices, -1 after the end
+    paths: np.ndarray  # (n_ants, max_steps + 1) node indices; only the first ``length`` of a row are the walk
     length: np.ndarray  # (n_ants,) number of nodes
     score: np.ndarray  # (n_ants,) objective (inf for ants that did not arrive)
     arrived: np.ndarray  # (n_ants,) bool
