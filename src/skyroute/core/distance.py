@@ -68,6 +68,29 @@ def extrude(d2: np.ndarray, z: np.ndarray, z_min: float, z_max: float) -> np.nda
     return np.minimum(np.maximum(d2, dz), 0.0) + outside
 
 
+def boxes_sdf(lo: np.ndarray, hi: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Exact signed distance (m) from points (n, d) to the nearest of m axis-aligned boxes with corners
+    ``lo``, ``hi`` (m, d; infinite bounds allowed), (n,)."""
+    out2 = np.zeros((len(p), len(lo)))
+    qmax = np.full_like(out2, -np.inf)
+    for k in range(p.shape[1]):
+        q = np.maximum(lo[None, :, k] - p[:, k, None], p[:, k, None] - hi[None, :, k])  # <= 0 inside along k
+        np.maximum(qmax, q, out=qmax)
+        qp = np.maximum(q, 0.0)
+        out2 += qp * qp
+    return (np.sqrt(out2) + np.minimum(qmax, 0.0)).min(axis=1)
+
+
+def balls_sdf(centres: np.ndarray, radii: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Exact signed distance (m) from points (n, d) to the nearest of m balls (``centres`` (m, d), ``radii``
+    (m,)), (n,); column arithmetic, like :func:`dist_to`."""
+    acc = None
+    for k in range(centres.shape[1]):
+        d = p[:, k, None] - centres[None, :, k]
+        acc = d * d if acc is None else acc + d * d
+    return (np.sqrt(acc) - radii).min(axis=1)
+
+
 def dist_to(p: np.ndarray, c) -> np.ndarray:
     """Row norms of ``p - c`` computed column by column (numpy's axis=1 reductions on (n, 2|3) arrays are
     an order of magnitude slower than column arithmetic)."""

@@ -18,8 +18,10 @@ from typing import Annotated, ClassVar, Literal
 import numpy as np
 from pydantic import Field, PrivateAttr, ValidationInfo, field_validator, model_validator
 
-from .distance import INF as _INF
 from .distance import (
+    INF,
+    balls_sdf,
+    boxes_sdf,
     dist_to,
     ellipsoid_sdf,
     extrude,
@@ -78,19 +80,12 @@ class _Ball(Shape):
         return (len(self.center),)
 
     def sdf(self, points):
-        p = _as_points(points, len(self.center))
-        return dist_to(p, self.center) - self.radius
+        return balls_sdf(np.asarray([self.center], float), np.array([self.radius]), _as_points(points, len(self.center)))
 
     @staticmethod
     def batch_sdf(balls, p: np.ndarray) -> np.ndarray:
-        """Distance (m) from points (n, d) to the nearest of ``balls``, (n,): ``sdf`` of each, at once."""
-        c = np.array([b.center for b in balls], float)  # (m, d)
-        r = np.array([b.radius for b in balls], float)
-        acc = None
-        for k in range(c.shape[1]):
-            d = p[:, k, None] - c[None, :, k]
-            acc = d * d if acc is None else acc + d * d
-        return (np.sqrt(acc) - r).min(axis=1)
+        """Distance (m) from points (n, d) to the nearest of ``balls``, (n,), in one pass."""
+        return balls_sdf(np.array([b.center for b in balls], float), np.array([b.radius for b in balls]), p)
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -131,37 +126,19 @@ class Box(Shape):
     def _corners(self, dim: int) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = np.asarray(self.min, float), np.asarray(self.max, float)
         if dim == 3 and lo.size == 2:
-            lo, hi = np.append(lo, -_INF), np.append(hi, _INF)
+            lo, hi = np.append(lo, -INF), np.append(hi, INF)
         return lo, hi
 
     def sdf(self, points):
         p = np.asarray(points, dtype=float).reshape(-1, np.asarray(points).shape[-1])
-        dim = p.shape[1]
-        lo, hi = self._corners(dim)
-        out2 = np.zeros(len(p))
-        qmax = np.full(len(p), -np.inf)
-        for k in range(dim):
-            q = np.maximum(lo[k] - p[:, k], p[:, k] - hi[k])  # signed excess along axis k; <= 0 inside
-            np.maximum(qmax, q, out=qmax)
-            qp = np.maximum(q, 0.0)
-            out2 += qp * qp
-        return np.sqrt(out2) + np.minimum(qmax, 0.0)
+        lo, hi = self._corners(p.shape[1])
+        return boxes_sdf(lo[None], hi[None], p)
 
     @staticmethod
     def batch_sdf(boxes, p: np.ndarray) -> np.ndarray:
-        """Distance (m) from points (n, d) to the nearest of ``boxes``, (n,): ``sdf`` of each, at once."""
-        dim = p.shape[1]
-        corners = [b._corners(dim) for b in boxes]
-        lo = np.array([c[0] for c in corners])  # (m, d)
-        hi = np.array([c[1] for c in corners])
-        out2 = np.zeros((len(p), len(boxes)))
-        qmax = np.full_like(out2, -np.inf)
-        for k in range(dim):
-            q = np.maximum(lo[None, :, k] - p[:, k, None], p[:, k, None] - hi[None, :, k])
-            np.maximum(qmax, q, out=qmax)
-            qp = np.maximum(q, 0.0)
-            out2 += qp * qp
-        return (np.sqrt(out2) + np.minimum(qmax, 0.0)).min(axis=1)
+        """Distance (m) from points (n, d) to the nearest of ``boxes``, (n,), in one pass."""
+        corners = [b._corners(p.shape[1]) for b in boxes]
+        return boxes_sdf(np.array([c[0] for c in corners]), np.array([c[1] for c in corners]), p)
 
     def aabb(self, dim, zlim):
         lo, hi = self._corners(dim)
@@ -195,7 +172,7 @@ class Cylinder(Shape):
     def sdf(self, points):
         p = _as_points(points, 3)
         d2 = dist_to(p, self.center) - self.radius
-        return extrude(d2, p[:, 2], self.z_min, _INF if self.z_max is None else self.z_max)
+        return extrude(d2, p[:, 2], self.z_min, INF if self.z_max is None else self.z_max)
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -289,8 +266,8 @@ class Prism(Shape):
         d2 = polygon_sdf(p[:, :2], np.asarray(self.vertices, float))
         if p.shape[1] == 2:
             return d2
-        zlo = -_INF if self.z_min is None else self.z_min
-        zhi = _INF if self.z_max is None else self.z_max
+        zlo = -INF if self.z_min is None else self.z_min
+        zhi = INF if self.z_max is None else self.z_max
         return extrude(d2, p[:, 2], zlo, zhi)
 
     def aabb(self, dim, zlim):
@@ -329,8 +306,8 @@ class Annulus(Shape):
         d2 = np.abs(rho - mid) - half if self.r_inner > 0 else rho - self.r_outer
         if p.shape[1] == 2:
             return d2
-        zlo = -_INF if self.z_min is None else self.z_min
-        zhi = _INF if self.z_max is None else self.z_max
+        zlo = -INF if self.z_min is None else self.z_min
+        zhi = INF if self.z_max is None else self.z_max
         return extrude(d2, p[:, 2], zlo, zhi)
 
     def aabb(self, dim, zlim):
@@ -398,17 +375,9 @@ class Mesh(Shape):
         return winding_numbers(self._tri_xyz, _as_points(points, 3))
 
     def sdf(self, points):
-        from .meshdist import mesh_unsigned_distance
+        from .meshdist import mesh_signed_distance
 
-        p = _as_points(points, 3)
-        d = mesh_unsigned_distance(self, p)
-        # Only points inside the bounding box can be inside the mesh: the winding number is the costly part.
-        lo, hi = self._vertices.min(axis=0), self._vertices.max(axis=0)
-        in_box = np.all((p >= lo) & (p <= hi), axis=1)
-        inside = np.zeros(len(p), bool)
-        if in_box.any():
-            inside[in_box] = np.abs(self.winding_number(p[in_box])) > 0.5  # either orientation of the triangles
-        return np.where(inside, -d, d)
+        return mesh_signed_distance(self, _as_points(points, 3))
 
     def aabb(self, dim, zlim):
         return self._vertices.min(axis=0), self._vertices.max(axis=0)

@@ -48,3 +48,16 @@ def mesh_unsigned_distance(mesh, points: np.ndarray) -> np.ndarray:
         d = fcl.distance(obj, probe, req, fcl.DistanceResult())
         out[k] = max(d, 0.0)  # touching or crossing the surface: distance 0
     return out
+
+
+def mesh_signed_distance(mesh, p: np.ndarray) -> np.ndarray:
+    """Signed distance (m) from points (n, 3) to a closed ``Mesh``: FCL's magnitude, the sign from the
+    generalised winding number (negative inside)."""
+    d = mesh_unsigned_distance(mesh, p)
+    # Only points inside the bounding box can be inside the mesh: the winding number is the costly part.
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    in_box = np.all((p >= lo) & (p <= hi), axis=1)
+    inside = np.zeros(len(p), bool)
+    if in_box.any():
+        inside[in_box] = np.abs(mesh.winding_number(p[in_box])) > 0.5  # either orientation of the triangles
+    return np.where(inside, -d, d)

@@ -56,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from .deadline import deadline_callback
 from .segment import EPS, block_assembly, segment_functions, terrain_function
 
 _CACHE: OrderedDict[ModelKey, RefineNLP] = OrderedDict()
@@ -144,45 +145,6 @@ class _Layout:
         return self.slices[name]
 
 
-def _deadline_callback(ca, nx: int, ng: int, np_: int):
-    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes."""
-
-    class Deadline(ca.Callback):
-        def __init__(self):
-            ca.Callback.__init__(self)
-            self.deadline = math.inf
-            self.construct("skyroute_deadline", {})
-
-        def get_n_in(self):
-            return ca.nlpsol_n_out()
-
-        def get_n_out(self):
-            return 1
-
-        def get_name_in(self, i):
-            return ca.nlpsol_out(i)
-
-        def get_name_out(self, i):
-            return "ret"
-
-        def get_sparsity_in(self, i):
-            name = ca.nlpsol_out(i)
-            if name == "f":
-                return ca.Sparsity.scalar()
-            if name in ("x", "lam_x"):
-                return ca.Sparsity.dense(nx)
-            if name in ("g", "lam_g"):
-                return ca.Sparsity.dense(ng)
-            if name == "lam_p":
-                return ca.Sparsity.dense(np_)
-            return ca.Sparsity(0, 0)
-
-        def eval(self, arg):
-            return [1 if time.perf_counter() > self.deadline else 0]
-
-    return Deadline()
-
-
 class RefineNLP:
     """The NLP of this module for one :class:`ModelKey`; :meth:`solve` re-solves it with new parameters.
 
@@ -207,7 +169,7 @@ class RefineNLP:
         opts = dict(IPOPT_DEFAULTS)
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
-        self._callback = _deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
+        self._callback = deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
         self._nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
         self._common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
                              "hess_lag": hess_lag, "iteration_callback": self._callback}
