@@ -126,6 +126,19 @@ def test_frechet_decision_agrees_with_the_dynamic_programme(p, q, thr):
         assert frechet_exceeds(p, q, thr) == (f > thr)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_frechet_decision_on_long_polylines_agrees_with_the_dynamic_programme(seed):
+    # Rows of more than 8 and 64 columns: the decision packs each row's free cells into one int.
+    rng = np.random.default_rng(seed)
+    for _ in range(25):
+        n, m = rng.integers(2, 90, 2)
+        p = np.cumsum(rng.normal(size=(n, 2)), axis=0)
+        q = p[np.linspace(0, n - 1, m).astype(int)] + rng.normal(scale=0.7, size=(m, 2))
+        f = _frechet(p, q)
+        for thr in (0.5 * f, 0.999 * f, 1.001 * f, 2.0 * f):
+            assert frechet_exceeds(p, q, thr) == (f > thr)
+
+
 @pytest.mark.parametrize("heuristic", ["cost-to-go", "paper"])
 def test_alternatives_are_valid_distinct_and_no_cheaper_than_the_plan(heuristic, paper_2d):
     plan = make_planner("aca", heuristic=heuristic, n_alternatives=3).plan(
