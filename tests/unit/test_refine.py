@@ -353,8 +353,7 @@ def test_random_3d_worlds_success_is_verified(data):
 def test_a_straight_plan_that_stops_early_above_its_cost_is_polished_to_success():
     """Random 3D world 7: the plan is a straight line, a saddle of the objective. IPOPT's acceptable-level
     stop left the NLP above the plan's cost (0.0378 against 0.0332, a fallback); run to IPOPT's tolerance
-    the refinement is below it. The even resampling of a straight plan is the first start again, so the
-    second start is skipped."""
+    the refinement is below it."""
     from benchmarks.worlds import random_world_3d
 
     plan = skyroute.plan(random_world_3d(7), "lattice", seed=0)
@@ -363,4 +362,4 @@ def test_a_straight_plan_that_stops_early_above_its_cost_is_polished_to_success(
     assert rep.status is RefineStatus.SUCCESS
     assert traj.verification.ok
     assert rep.cost_after.objective < plan.cost.objective - 1e-3
-    assert "run to IPOPT's tolerance" in rep.message and "second start" not in rep.message
+    assert "run to IPOPT's tolerance" in rep.message

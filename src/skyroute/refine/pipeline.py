@@ -303,9 +303,6 @@ class _Run:
 
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        if second is not None and len(second) == len(start_path) \
-                and np.max(np.abs(second - start_path)) <= 1e-6 * max(ref_len, 1.0):
-            second = None  # a straight plan: its even resampling is the first start again
         out, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.deadline)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
