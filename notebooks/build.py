@@ -268,6 +268,15 @@ print(f"reproduced {len(held)} of {len(claims)} claims:")
 for c in claims:
     print(("  yes " if c["reproduced"] else "  NO  ") + c["world"] + ": " + c["claim"].split(": ", 1)[1] + " -- " + c["our figure"])
 """),
+    new_markdown_cell("""\
+**Why the other two claims fail.** *paper_2d, ACA cheaper than ACO on >= 80% of seeds:* both colonies
+stay in the corridors that `1/d` draws (see the probabilities above), and in 2D the field term mostly
+re-weights moves inside those same corridors, so which of the two ends cheaper is close to a coin flip
+(50% of seeds, Wilcoxon p = 0.81; medians 1.47 x and 1.45 x the optimum). *paper_3d, ACA's iterations
+to its final best below ACO's:* ACO stops improving early on worse paths (median 2.56 x the optimum,
+one seed at 449 x), while ACA keeps finding cheaper ones for longer (1.93 x, cheaper than ACO on 97% of
+seeds): its later final best is the other side of its lower cost, not slower convergence to the same
+path. Both figures are read from the colony benchmark above."""),
     new_markdown_cell(PAPER_A_DISCUSSION),
     new_code_cell("""\
 for r in rows:
