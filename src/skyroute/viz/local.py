@@ -7,8 +7,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .style import FONT_SMALL, FONT_TITLE, GOAL, LIMIT, MODES, START, TRACK, legend, legend_below, series
-from .world import draw_world, new_figure, place_markers, save, spread_labels
+from .style import FONT_SMALL, FONT_TITLE, LIMIT, MODES, TRACK, legend, legend_below, series
+from .world import draw_event_markers, draw_world, new_figure, save, spread_labels
 
 _EVENT_MARKERS = {"hit": ("x", "k"), "leave": ("+", "k"), "switch": ("D", "#CC79A7"),
                   "fault_start": ("v", "#D55E00"), "fault_end": ("^", "#D55E00")}
@@ -66,25 +66,11 @@ def draw_simulation(ax, scenario, sim, *, label: str | None = None, colour: str 
 
 def _event_markers(ax, scenario, sim, size: float = 6.0) -> None:
     # A hit and the switch it causes share a place, and so do a leave and the goal: the later marker moves
-    # aside on a leader (world.place_markers) rather than hiding under the first.
-    from matplotlib.transforms import offset_copy
-
-    events = [e for e in sim.events if e.kind.value in _EVENT_MARKERS]
-    fixed = [(scenario.start_point[:2], START["ms"]), (scenario.goal_point[:2], GOAL["ms"])]
-    offsets = place_markers(ax, [e.position[:2] for e in events], [size] * len(events), fixed=fixed)
-    named = {h.get_label() for h in ax.get_lines()}
-    for e, off in zip(events, offsets, strict=True):
-        marker, c = _EVENT_MARKERS[e.kind.value]
-        # Each kind of marker once in the legend: a reader is not left to guess what a diamond means.
-        name = EVENT_NAMES[e.kind.value]
-        kw = {}
-        if off != (0.0, 0.0):
-            kw["transform"] = offset_copy(ax.transData, fig=ax.figure, x=off[0], y=off[1], units="points")
-            ax.annotate("", xy=e.position[:2], xytext=off, textcoords="offset points", zorder=4.9,
-                        arrowprops={"arrowstyle": "-", "color": "0.2", "lw": 0.7, "shrinkA": 0.5 * size, "shrinkB": 0})
-        ax.plot(e.position[0], e.position[1], marker, color=c, ms=size, mew=1.5, zorder=5,
-                label=None if name in named else name, **kw)
-        named.add(name)
+    # aside on a leader rather than hiding under the first. Each kind once in the legend: a reader is not
+    # left to guess what a diamond means.
+    events = [(e.position, *_EVENT_MARKERS[e.kind.value], EVENT_NAMES[e.kind.value])
+              for e in sim.events if e.kind.value in _EVENT_MARKERS]
+    draw_event_markers(ax, scenario, events, size, mew=1.5)
 
 
 def plot_simulation(scenario, sim, path, *, others: Mapping[str, object] | None = None,

@@ -16,15 +16,23 @@ from .style import (
     FONT_SMALL,
     FONT_TITLE,
     GLOBAL,
-    GOAL,
-    START,
     TRACK,
     composite,
     legend,
     legend_below,
     series,
 )
-from .world import NO_FLY, OBSTACLE, THREAT, draw_world, new_figure, place_markers, plt, save, spread_labels
+from .world import (
+    NO_FLY,
+    OBSTACLE,
+    THREAT,
+    draw_event_markers,
+    draw_world,
+    new_figure,
+    plt,
+    save,
+    spread_labels,
+)
 
 _PIECE_COLOURS = tuple(series(k) for k in (1, 3, 2, 5, 4, 6))
 _MARKERS = {"detection": ("o", "#F0E442"), "replan_start": ("D", "#CC79A7"), "rejoin": ("^", "#009E73"),
@@ -171,24 +179,9 @@ def draw_flight(ax, flight, *, events: bool = True) -> None:
 def _event_markers(ax, flight, size: float = 7.0) -> None:
     # Events often share a place (a detection starts the replan there; the rejoin is at the goal): the later
     # marker moves aside on a leader, or the first one hides under it.
-    from matplotlib.transforms import offset_copy
-
-    s = flight.scenario
-    events = [e for e in flight.events if e.kind.value in _MARKERS]
-    fixed = [(s.start_point[:2], START["ms"]), (s.goal_point[:2], GOAL["ms"])]
-    offsets = place_markers(ax, [e.position[:2] for e in events], [size] * len(events), fixed=fixed)
-    named: set[str] = set()
-    for e, off in zip(events, offsets, strict=True):
-        m, c = _MARKERS[e.kind.value]
-        name = _EVENT_NAMES[e.kind.value]
-        kw = {}
-        if off != (0.0, 0.0):
-            kw["transform"] = offset_copy(ax.transData, fig=ax.figure, x=off[0], y=off[1], units="points")
-            ax.annotate("", xy=e.position[:2], xytext=off, textcoords="offset points", zorder=4.9,
-                        arrowprops={"arrowstyle": "-", "color": "0.2", "lw": 0.7, "shrinkA": 0.5 * size, "shrinkB": 0})
-        ax.plot(e.position[0], e.position[1], m, color=c, ms=size, mec="k", mew=0.6, zorder=5,
-                label=None if name in named else name, **kw)
-        named.add(name)
+    events = [(e.position, *_MARKERS[e.kind.value], _EVENT_NAMES[e.kind.value])
+              for e in flight.events if e.kind.value in _MARKERS]
+    draw_event_markers(ax, flight.scenario, events, size, mec="k", mew=0.6)
 
 
 def _vehicle_marks(ax, flight, marks: int = 4) -> list:

@@ -208,6 +208,28 @@ def place_markers(ax, points, sizes, *, fixed=(), rings: int = 3, gap: float = 3
     return offsets
 
 
+def draw_event_markers(ax, scenario, events, size: float, **style) -> None:
+    """Markers for ``events``, ``(xy, marker, colour, legend name)`` each, placed by :func:`place_markers`
+    clear of one another and of the start and goal; a moved one gets a leader back to its true place.
+    Each name enters the legend once; ``style`` goes to ``ax.plot`` (e.g. ``mec``, ``mew``)."""
+    from matplotlib.transforms import offset_copy
+
+    from .style import GOAL, START
+
+    fixed = [(scenario.start_point[:2], START["ms"]), (scenario.goal_point[:2], GOAL["ms"])]
+    offsets = place_markers(ax, [xy[:2] for xy, *_ in events], [size] * len(events), fixed=fixed)
+    named = {h.get_label() for h in ax.get_lines()}
+    for (xy, marker, colour, name), off in zip(events, offsets, strict=True):
+        kw = {}
+        if off != (0.0, 0.0):
+            kw["transform"] = offset_copy(ax.transData, fig=ax.figure, x=off[0], y=off[1], units="points")
+            ax.annotate("", xy=xy[:2], xytext=off, textcoords="offset points", zorder=4.9,
+                        arrowprops={"arrowstyle": "-", "color": "0.2", "lw": 0.7, "shrinkA": 0.5 * size, "shrinkB": 0})
+        ax.plot(xy[0], xy[1], marker, color=colour, ms=size, zorder=5, label=None if name in named else name,
+                **style, **kw)
+        named.add(name)
+
+
 def _covers(box, points: np.ndarray, pad: float = 0.0) -> int:
     # How many drawn points fall in ``box`` grown by ``pad`` px: a line's own width reaches past its centre.
     if len(points) == 0:
