@@ -303,7 +303,7 @@ class _Run:
 
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        out, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.deadline)
+        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.deadline)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
@@ -312,7 +312,7 @@ class _Run:
         verification = out.verification if out.verification is not None else verify(scenario, out.waypoints, world, self.tol)
         if not out.verified and verification.ok:  # an unconverged iterate is not used even if it verifies
             verification = replace(verification, ok=False, failures=(*verification.failures, out.message))
-        self.records.append(StageRecord("nlp", out.waypoints, cost.evaluate(out.waypoints), out.message,
+        self.records.append(StageRecord("nlp", out.waypoints, scored, out.message,
                                         time.perf_counter() - t0, verification))
         # IPOPT's local infeasibility counts as evidence only from a warm start: from the straight line it
         # mostly means the start was poor (the same world often solves warm).
@@ -321,38 +321,37 @@ class _Run:
 
 
 def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, deadline: float):
-    """The loop from ``start_path``; again from ``second`` and then polished (to IPOPT's tolerance) while
-    the result is unverified or above ``plan_cost``. Returns the best verified outcome (else the first)
-    and the iterations, solve time (s) and rounds of all starts."""
+    """The loop from ``start_path``; again from ``second``, then polished (to IPOPT's tolerance), while the
+    result is unverified or above ``plan_cost``. Returns the best verified outcome (else the first), its
+    cost breakdown, and the iterations, solve time (s) and rounds of all starts."""
     out = run(start_path, "the smoothed plan")
+    best = [out, cost.evaluate(out.waypoints)]  # each outcome is scored once
     tally = [out.iterations, out.solve_time_s, out.rounds]
 
-    def above_plan(o) -> bool:
-        return not o.verified or cost.evaluate(o.waypoints).objective > plan_cost
-
     def attempt(path, what: str, note: str, polish: bool = False):
-        nonlocal out
         alt = run(path, what, polish)
         tally[0], tally[1], tally[2] = tally[0] + alt.iterations, tally[1] + alt.solve_time_s, tally[2] + alt.rounds
-        if alt.verified and (not out.verified
-                             or cost.evaluate(alt.waypoints).objective < cost.evaluate(out.waypoints).objective):
+        if not alt.verified:
+            return
+        scored = cost.evaluate(alt.waypoints)
+        if not best[0].verified or scored.objective < best[1].objective:
             alt.message += f" ({note}; all starts took {tally[2]} rounds, {tally[0]} IPOPT iterations)"
-            alt.build_s, alt.built = out.build_s, out.built
-            out = alt
+            alt.build_s, alt.built = best[0].build_s, best[0].built
+            best[:] = [alt, scored]
 
-    if second is not None and time.perf_counter() < deadline and above_plan(out):
+    if second is not None and time.perf_counter() < deadline and (not out.verified or best[1].objective > plan_cost):
         # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
         # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
         # resampled evenly, stays in that basin.
         attempt(second, "the plan resampled evenly (second start)", "second start: the plan resampled evenly")
-    early = any(h["status"] == "Solved_To_Acceptable_Level" for h in out.history)
-    if early and cost.evaluate(out.waypoints).objective > plan_cost and time.perf_counter() < deadline:
+    early = any(h["status"] == "Solved_To_Acceptable_Level" for h in best[0].history)
+    if early and best[1].objective > plan_cost and time.perf_counter() < deadline:
         # Above the plan after IPOPT stopped at its acceptable level: from a saddle of the objective
         # (a straight plan) the early stop can land on the way down, above the plan. Once more from the
         # smoothed plan, the cold solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
         attempt(start_path, "the smoothed plan, run to IPOPT's tolerance",
                 "run to IPOPT's tolerance after an acceptable-level stop above the plan's cost", polish=True)
-    return out, *tally
+    return (*best, *tally)
 
 
 def _choose(records: list[StageRecord], check, nlp_message: str, infeasible: bool, binding: str | None,
