@@ -7,8 +7,11 @@ planes and which shape group each slot stands for, threats, hills, vehicle limit
 band. A new round, a new world of the same size, a study variant or an online window therefore
 re-solves the cached model without calling ``nlpsol`` again.
 
-Decision variables are the scaled waypoints ``X`` (world ``P = o + S X``) and the turn epigraph ``tau``
-(a smoothed ``|theta|`` is stiff at 0 for short segments: IPOPT then ran out of iterations on most worlds).
+Decision variables are the scaled interior waypoints ``X`` (world ``P = o + S X``) and the turn epigraph
+``tau`` (a smoothed ``|theta|`` is stiff at 0 for short segments: IPOPT then ran out of iterations on most
+worlds). Start and goal are parameters, not variables fixed by equal bounds: IPOPT's default treatment of
+fixed variables removes them anyway, but through CasADi it cost a second objective-gradient call per
+iteration (10-15% of a 2D solve).
 With ``u_i = P_{i+1} - P_i``, ``h_i`` its horizontal part and ``theta_i = atan2(h_{i-1} x h_i, h_{i-1} . h_i)``:
 
 Objective (CostModel's weighted terms, smooth where it is not)::
@@ -256,19 +259,20 @@ def _variables(ca, key: ModelKey) -> _Symbols:
                     ("ramp_planes", m * (key.samples + 2) * (dim + 1)), ("margin", 1), ("influence", 1),
                     # fence: centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
                     ("fence", 6), ("threats", key.threats * (dim + 2)), ("cruise", 1), ("terrain_base", 1),
-                    ("hills", key.hills * 4)):
+                    ("hills", key.hills * 4), ("ends", 2 * dim)):
         p(name, k)
     if key.grid is not None or key.hills > 0:
         p("ground_floor", m)
         p("ground_ceiling", m)
-    X = ca.MX.sym("x", dim, n)
+    Xi = ca.MX.sym("x", dim, n - 2)
+    X = ca.horzcat(sym["ends"][:dim], Xi, sym["ends"][dim:])
     tau = ca.MX.sym("tau", n - 2)  # epigraph of |theta_i|: exact L1 turn cost, smooth rows
     S, coef, q = sym["scale"], sym["coef"], sym
     U = X[:, 1:] - X[:, :-1]
     h2 = U[0, :] ** 2 + U[1, :] ** 2
     common = ca.vertcat(S, coef[0], coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
                         q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"])
-    return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, tau, ca.vertcat(ca.vec(X), tau),
+    return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, tau, ca.vertcat(ca.vec(Xi), tau),
                     ca.repmat(sym["origin"], 1, n) + S * X, U, h2, ca.sqrt(h2 + EPS), segment_functions(ca, key),
                     common)
 
@@ -338,10 +342,10 @@ def _derivatives(ca, key: ModelKey, v: _Symbols, J, gvec, seg_args, rows: _Layou
     xs, ps = ca.SX.sym("x", xvec.numel()), ca.SX.sym("p", P.numel())
     g_sx = ca.Function("g", [xvec, P], [gvec]).expand()(xs, ps)
     jac_g = ca.Function("nlp_jac_g", [xs, ps], [g_sx, ca.jacobian(g_sx, xs)])
-    # Objective gradient: each segment's (a, b) gradient (m) added into its two waypoints (scaled).
+    # Objective gradient: each segment's (a, b) gradient (m) added into its interior waypoints (scaled):
+    # waypoint j gets segment j's a-part and segment j - 1's b-part.
     G = v.fns.grad.map(m, "serial")(*seg_args)
-    z = ca.MX.zeros(dim, 1)
-    GX = ca.horzcat(G[:dim, :], z) + ca.horzcat(z, G[dim:, :])
+    GX = G[:dim, 1:] + G[dim:, :-1]
     grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
     # Lagrangian Hessian: the segment blocks (cost and sampled altitude rows; the plane rows are affine),
     # plus the expanded Hessian of the nonlinear rows that are not per-segment.

@@ -38,12 +38,17 @@ def _dedupe(path: np.ndarray) -> np.ndarray:
     return path[keep]
 
 
-def _additive_cost(cost, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Weighted, normalised additive terms (all but turn and attack) of segments a[k]-b[k]."""
-    raw, _ = cost.segment_terms(a, b)
+def _additive_coefficients(cost) -> np.ndarray:
+    """Per raw term, its weight over its normaliser's scale; 0 for turn and attack (not additive)."""
     coef = cost.weights.as_array() / cost.normalizer.scales()
     coef[[1, 6]] = 0.0
-    return raw @ coef
+    return coef
+
+
+def _additive_cost(cost, a: np.ndarray, b: np.ndarray, coef: np.ndarray | None = None) -> np.ndarray:
+    """Weighted, normalised additive terms (all but turn and attack) of segments a[k]-b[k]."""
+    raw, _ = cost.segment_terms(a, b)
+    return raw @ (_additive_coefficients(cost) if coef is None else coef)
 
 
 def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passes: int = 2,
@@ -79,20 +84,22 @@ def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passe
     # terrain have no cheap exact distance, so there FCL decides every shortcut.
     analytic = scenario.terrain is None and not any(s.type == "mesh" for _, _, s in scenario.all_shapes())
     slack = getattr(world, "tessellation_error", 0.0) + 1e-9 * float(np.max(scenario.bounds.hi - scenario.bounds.lo))
+    spacing = max(scenario.feature_size / 8.0, 1e-12)  # a property that walks every shape: read it once
+    coef = _additive_coefficients(cost) if cost is not None else None
     for _ in range(max(1, passes)):
         if len(p) <= 2:
             break
 
-        edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:]))] if cost is not None else None
+        edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:], coef))] if cost is not None else None
 
         def clear(i: int, j: int, p=p, edge_cost=edge_cost) -> bool:
             if edge_cost is not None and j > i + 1:
                 replaced = edge_cost[j] - edge_cost[i]
-                if _additive_cost(cost, p[i : i + 1], p[j : j + 1])[0] > replaced + 1e-12 * max(abs(replaced), 1.0):
+                if _additive_cost(cost, p[i : i + 1], p[j : j + 1], coef)[0] > replaced + 1e-12 * max(abs(replaced), 1.0):
                     return False
             if analytic:
                 length = float(np.linalg.norm(p[j] - p[i]))
-                m = int(min(max(8, np.ceil(length / max(scenario.feature_size / 8.0, 1e-12))), 512))
+                m = int(min(max(8, np.ceil(length / spacing)), 512))
                 t = np.linspace(0.0, 1.0, m + 1)[:, None]
                 c = scenario.clearance(p[i] + t * (p[j] - p[i])) - margin
                 if c.min() < 0:  # a sample is within the margin: FCL's capsule would touch too

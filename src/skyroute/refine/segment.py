@@ -28,7 +28,9 @@ def softplus(ca, x):
 def block_assembly(dim: int, n: int, nx: int):
     """Sparsity of the upper triangle of the waypoint Hessian and the 0/1 matrix that adds the segment
     blocks into its nonzeros: block i (``2 dim`` square, column-major, over waypoints i and i + 1) goes to
-    rows and columns ``i dim .. (i + 2) dim``; neighbouring blocks overlap on their shared waypoint."""
+    the variables of those waypoints; neighbouring blocks overlap on their shared waypoint. The
+    variables are the interior waypoints 1 .. n - 2 (start and goal are parameters), waypoint ``w``
+    coordinate ``k`` at ``(w - 1) dim + k``, so the blocks' start and goal rows are dropped."""
     import casadi as ca
     from scipy.sparse import coo_matrix
 
@@ -37,7 +39,10 @@ def block_assembly(dim: int, n: int, nx: int):
     for i in range(n - 1):
         for c in range(q):
             for r in range(c + 1):
-                entries.setdefault((i * dim + r, i * dim + c), []).append(i * q * q + c * q + r)
+                wr, wc = i + r // dim, i + c // dim
+                if 1 <= wr <= n - 2 and 1 <= wc <= n - 2:
+                    key = ((wr - 1) * dim + r % dim, (wc - 1) * dim + c % dim)
+                    entries.setdefault(key, []).append(i * q * q + c * q + r)
     order = sorted(entries, key=lambda rc: (rc[1], rc[0]))  # column-major, as CasADi stores nonzeros
     rows_, cols_ = zip(*order, strict=True)
     sp = ca.Sparsity.triplet(nx, nx, list(rows_), list(cols_))

@@ -74,15 +74,16 @@ class Setup:
     # ---- frames ---------------------------------------------------------------------------------
 
     def to_x(self, path: np.ndarray) -> np.ndarray:
-        """Scaled decision vector of a (N, dim) path (m): waypoints, then the turn epigraph ``|theta_i|``."""
+        """Scaled decision vector of a (N, dim) path (m): interior waypoints, then the turn epigraph ``|theta_i|``."""
         p = np.asarray(path, float)
         h = np.diff(p[:, :2], axis=0)
-        return np.r_[((p - self.origin) / self.scale).ravel(), angle_between(h[:-1], h[1:])]
+        return np.r_[((p[1:-1] - self.origin) / self.scale).ravel(), angle_between(h[:-1], h[1:])]
 
     def to_path(self, x: np.ndarray) -> np.ndarray:
-        """(N, dim) path (m) of a scaled decision vector."""
-        d = self.scenario.dim
-        return np.asarray(x, float)[: self.n * d].reshape(self.n, d) * self.scale + self.origin
+        """(N, dim) path (m) of a scaled decision vector, with the scenario's start and goal at its ends."""
+        s, d = self.scenario, self.scenario.dim
+        inner = np.asarray(x, float)[: (self.n - 2) * d].reshape(self.n - 2, d) * self.scale + self.origin
+        return np.vstack([s.start_point, inner, s.goal_point])
 
     # ---- parameters and bounds ------------------------------------------------------------------
 
@@ -123,6 +124,7 @@ class Setup:
             for k, hill in enumerate(s.terrain.hills[: key.hills]):
                 hills[k] = (*hill.center, hill.height, hill.sigma)
         p[lay["hills"]] = hills.ravel()
+        p[lay["ends"]] = ((np.vstack([s.start_point, s.goal_point]) - self.origin) / self.scale).ravel()
         p[lay["planes"]] = self.empty_planes(model).ravel()
         p[lay["ramp_planes"]] = np.repeat(self.empty_planes(model)[:, :1, :], self.key.samples + 2, axis=1).ravel()
         return p
@@ -160,9 +162,9 @@ class Setup:
         p[lay["ground_ceiling"]] = ceiling
         reach = np.minimum(np.r_[delta[0], delta], np.r_[delta, delta[-1]])  # per waypoint: both segments' boxes
         lbx, ubx = lbx.copy(), ubx.copy()
-        x0 = ((q - self.origin) / S).ravel()
+        x0 = ((q[1:-1] - self.origin) / S).ravel()
         for k in (0, 1):
-            idx = np.arange(1, self.n - 1) * dim + k
+            idx = np.arange(self.n - 2) * dim + k
             lbx[idx] = np.maximum(lbx[idx], x0[idx] - reach[1:-1] / S)
             ubx[idx] = np.minimum(ubx[idx], x0[idx] + reach[1:-1] / S)
         return lbx, ubx
@@ -233,10 +235,8 @@ class Setup:
         band = veh.altitude
         if dim == 3 and band is not None and s.terrain is None:
             blo[2], bhi[2] = max(blo[2], band.min), min(bhi[2], band.max)
-        lbx = np.tile((blo - o) / S, (n, 1))
-        ubx = np.tile((bhi - o) / S, (n, 1))
-        for j, pnt in ((0, s.start_point), (n - 1, s.goal_point)):
-            lbx[j] = ubx[j] = (pnt - o) / S
+        lbx = np.tile((blo - o) / S, (n - 2, 1))
+        ubx = np.tile((bhi - o) / S, (n - 2, 1))
         turn = math.radians(min(veh.max_turn_deg, 180.0))
         lbx = np.r_[lbx.ravel(), np.zeros(n - 2)]
         ubx = np.r_[ubx.ravel(), np.full(n - 2, turn)]
