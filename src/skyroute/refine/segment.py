@@ -81,66 +81,87 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
 
     ``common = [S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, reg m / L0^2,
     threats, hills, fence]``. The cost is ``c_len |u| + |u| * trapezoid[...] + reg m |u|^2 / L0^2``.
+
+    The Hessian block is assembled from the samples' own ``dim x dim`` Hessians (each sample ``q = a + t u``
+    is affine in ``(a, b)``) and the length's closed form, instead of differentiating the whole segment
+    in ``2 dim`` directions: 30% fewer instructions (2D with a threat 4,037 to 2,789; 3D with a threat and four
+    hills 7,867 to 5,762).
     """
     dim, K, ns = key.dim, key.slots, key.samples
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
     rp = ca.SX.sym("ramp_planes", (ns + 2) * (dim + 1))  # slot 0's piece, tangent at each sample
-    n_thr = key.threats * (dim + 2)
-    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
-    S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in range(9))
-    base, reg = common[9], common[10]
-    threats = common[11 : 11 + n_thr]
-    terrain = terrain_function(ca, key)
-    tprm = ca.vertcat(base, common[11 + n_thr : 11 + n_thr + 4 * key.hills])
-    fence = common[11 + n_thr + 4 * key.hills :]
+    common = ca.SX.sym("common", 11 + key.threats * (dim + 2) + 4 * key.hills + 6)
+    S, c_len, reg = common[0], common[1], common[10]
+    point = _point_function(ca, key)
+    terrain_rows = dim == 3 and (key.grid is not None or key.hills > 0)
     u = b - a
     length = ca.sqrt(ca.sumsqr(u) + EPS * S**2)
-    ts = [k / (ns + 1) for k in range(ns + 2)]
-    wts = [0.5 if k in (0, ns + 1) else 1.0 for k in range(ns + 2)]
-    acc = 0
-    alt_rows = []
-    for j, (t, wt) in enumerate(zip(ts, wts, strict=True)):
-        q = a + t * u
-        # The nearest piece's ramp. In 3D on the larger of two lower bounds of the clearance: the slot's
-        # plane (through the segment's nearest point) and the plane tangent at this sample's own nearest
-        # point; with the slot's alone, samples far from that point were overcharged, and the NLP paid
-        # turns and climbs for clearance (paper_3d refined above its plan's cost, 2 of 10 random 3D
-        # worlds fell back). In 2D the tangent planes changed no outcome on the random suite and cost
-        # ~0.1 s a round, so the slot's plane stands alone there.
-        c = ca.dot(pl[:dim], q) - pl[dim] + margin
-        if dim == 3:
-            c = ca.fmax(c, ca.dot(rp[j * (dim + 1) : j * (dim + 1) + dim], q) - rp[j * (dim + 1) + dim])
-        r = softplus(ca, 1.0 - c / influence)
-        ramp_o, ramp_n = rw[0] * r, rw[1] * r
-        f = c_obs * _smax(ramp_o, _fence(ca, q, fence)) + c_nf * ramp_n
-        for k in range(key.threats):
-            c = threats[k * (dim + 2) : k * (dim + 2) + dim]
-            R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
-            d = ca.fmax(ca.sqrt(ca.sumsqr(q - c) + EPS * S**2), 1e-3)
-            f = f + c_thr * inten * softplus(ca, R / d - 1.0)
-        if dim == 3:
-            agl = q[2] - terrain(q[:2], tprm)
-            f = f + c_alt * ca.sqrt((agl - cruise) ** 2 + (1e-3 * S) ** 2)
-            if 0 < t < 1 and (key.grid is not None or key.hills):
-                alt_rows.append(agl / S)
-        acc = acc + wt * f
+    lam_f = ca.SX.sym("lam_f")
+    lam_alt = ca.SX.sym("lam_alt", ns if terrain_rows else 0)
+    acc, grad_acc, hess_acc, hess_alt, alt_rows = 0, ca.SX.zeros(2 * dim), ca.SX.zeros(2 * dim, 2 * dim), 0, []
+    for j in range(ns + 2):
+        t, wt = j / (ns + 1), (0.5 if j in (0, ns + 1) else 1.0)
+        E = ca.horzcat((1 - t) * ca.SX.eye(dim), t * ca.SX.eye(dim))  # q = E (a, b)
+        f, g, H, agl, H_agl = point(a + t * u, pl[: dim + 1], rp[j * (dim + 1) : (j + 1) * (dim + 1)], rw[:2], common)
+        acc, grad_acc, hess_acc = acc + wt * f, grad_acc + wt * (E.T @ g), hess_acc + wt * (E.T @ H @ E)
+        if terrain_rows and 0 < j < ns + 1:
+            alt_rows.append(agl / S)
+            hess_alt = hess_alt + lam_alt[j - 1] / S * (E.T @ H_agl @ E)
     cost = c_len * length + length * acc / (ns + 1) + reg * ca.sumsqr(u)
-    ab = ca.vertcat(a, b)
-    alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
-    lam_f, lam_alt = ca.SX.sym("lam_f"), ca.SX.sym("lam_alt", alt.numel())
-    hess = ca.hessian(lam_f * cost + ca.dot(lam_alt, alt), ab)[0]
+    D = ca.horzcat(-ca.SX.eye(dim), ca.SX.eye(dim))  # u = D (a, b)
+    grad_len = D.T @ u / length
+    hess_len = D.T @ (ca.SX.eye(dim) / length - u @ u.T / length**3) @ D
+    hess = ((c_len + acc / (ns + 1)) * hess_len + (grad_len @ grad_acc.T + grad_acc @ grad_len.T) / (ns + 1)
+            + length * hess_acc / (ns + 1) + 2 * reg * (D.T @ D))
+    hess = lam_f * hess + hess_alt
     ins = [a, b, pl, rw, rp, common]
     rows_a = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim] for k in range(K)]
     rows_b = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim] for k in range(K)]
+    alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
     return SegmentFunctions(
         cost=ca.Function("segment_cost", ins, [cost]),
-        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ab)]),
+        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ca.vertcat(a, b))]),
         hess=ca.Function("segment_hess", [*ins, lam_f, lam_alt], [ca.vec(ca.densify(hess))]),
         rows=ca.Function("segment_rows", [a, b, pl, common],
                          [ca.vertcat(*rows_a) / S, ca.vertcat(*rows_b) / S, alt]),
     )
+
+
+def _point_function(ca, key: ModelKey):
+    """``(q (m), slot plane, tangent plane, ramp weights, common) -> (f, df/dq, d2f/dq2, agl, d2agl/dq2)``:
+    the integrand of a segment's cost at one sample and its height above ground (3D; 0 in 2D)."""
+    dim = key.dim
+    q, pl, rp, rw = ca.SX.sym("q", dim), ca.SX.sym("pl", dim + 1), ca.SX.sym("rp", dim + 1), ca.SX.sym("rw", 2)
+    n_thr = key.threats * (dim + 2)
+    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
+    S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in (0, *range(2, 9)))
+    threats = common[11 : 11 + n_thr]
+    tprm = ca.vertcat(common[9], common[11 + n_thr : 11 + n_thr + 4 * key.hills])
+    fence = common[11 + n_thr + 4 * key.hills :]
+    # The nearest piece's ramp. In 3D on the larger of two lower bounds of the clearance: the slot's
+    # plane (through the segment's nearest point) and the plane tangent at this sample's own nearest
+    # point; with the slot's alone, samples far from that point were overcharged, and the NLP paid
+    # turns and climbs for clearance (paper_3d refined above its plan's cost, 2 of 10 random 3D
+    # worlds fell back). In 2D the tangent planes changed no outcome on the random suite and cost
+    # ~0.1 s a round, so the slot's plane stands alone there.
+    c = ca.dot(pl[:dim], q) - pl[dim] + margin
+    if dim == 3:
+        c = ca.fmax(c, ca.dot(rp[:dim], q) - rp[dim])
+    r = softplus(ca, 1.0 - c / influence)
+    f = c_obs * _smax(rw[0] * r, _fence(ca, q, fence)) + c_nf * rw[1] * r
+    for k in range(key.threats):
+        c = threats[k * (dim + 2) : k * (dim + 2) + dim]
+        R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
+        d = ca.fmax(ca.sqrt(ca.sumsqr(q - c) + EPS * S**2), 1e-3)
+        f = f + c_thr * inten * softplus(ca, R / d - 1.0)
+    agl = ca.SX(0)
+    if dim == 3:
+        agl = q[2] - terrain_function(ca, key)(q[:2], tprm)
+        f = f + c_alt * ca.sqrt((agl - cruise) ** 2 + (1e-3 * S) ** 2)
+    H, g = ca.hessian(f, q)
+    return ca.Function("point_cost", [q, pl, rp, rw, common], [f, g, H, agl, ca.hessian(agl, q)[0]])
 
 
 def _smax(a, b):
