@@ -350,10 +350,10 @@ def test_random_3d_worlds_success_is_verified(data):
     _check_world(data, 50.0, LENGTH_ONLY)
 
 
-def test_a_straight_plan_that_stops_early_above_its_cost_is_polished_to_success():
+def test_a_straight_plan_that_stops_early_above_its_cost_ends_below_it():
     """Random 3D world 7: the plan is a straight line, a saddle of the objective. IPOPT's acceptable-level
-    stop left the NLP above the plan's cost (0.0378 against 0.0332, a fallback); run to IPOPT's tolerance
-    the refinement is below it."""
+    stop once left the NLP above the plan's cost (0.0378 against 0.0332, a fallback); the first round is
+    now solved again in a trust box (before, the polish to IPOPT's tolerance rescued it)."""
     from benchmarks.worlds import random_world_3d
 
     plan = skyroute.plan(random_world_3d(7), "lattice", seed=0)
@@ -362,4 +362,21 @@ def test_a_straight_plan_that_stops_early_above_its_cost_is_polished_to_success(
     assert rep.status is RefineStatus.SUCCESS
     assert traj.verification.ok
     assert rep.cost_after.objective < plan.cost.objective - 1e-3
-    assert "run to IPOPT's tolerance" in rep.message
+    assert "trust box" in rep.message or "run to IPOPT's tolerance" in rep.message
+
+
+@pytest.mark.parametrize("seed", [20, 29])
+def test_a_first_round_above_its_start_is_solved_again_in_a_trust_box(seed):
+    """Random 3D worlds 20 and 29 (outside the benchmark's seeds): the planes linearised at the smoothed
+    start let round 1 step to a path the cost model rates above that start, and every start ended above
+    the plan (FALLBACK_DISCRETE). Halving the step until the weighted cost drops gives SUCCESS, below the
+    plan and below the start."""
+    from benchmarks.worlds import random_world_3d
+
+    plan = skyroute.plan(random_world_3d(seed), "lattice", seed=0)
+    traj = skyroute.refine(plan)
+    rep = traj.report
+    assert rep.status is RefineStatus.SUCCESS, rep.message
+    assert traj.verification.ok
+    assert rep.cost_after.objective < plan.cost.objective - 1e-3
+    assert "trust box" in rep.message

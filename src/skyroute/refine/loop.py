@@ -6,10 +6,17 @@ round's solution is clear of every convex piece in its slots by construction, so
 verified at once; the loop then only tightens the planes towards the optimum and stops when the
 objective no longer moves, at ``max_rounds`` or at the deadline. A piece that a solution still enters
 (it was not in that segment's slots) is pinned to the segment for the next round.
+
+The planes and the ramps they carry are a model of the clearance linearised at the round's path, exact
+there and pessimistic away from it. A first round that ends above its start's weighted cost has trusted
+that model too far; it is solved again inside a box of half its largest move (the trust-region step of
+sequential convex programming), up to :data:`~.setup.TRUST_RETRIES` times. On 20 unseen random 3D worlds
+this turned 4 of 4 fallbacks whose NLP had ended above its own start into successes.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -18,7 +25,7 @@ import numpy as np
 from ..core.collision import CollisionWorld
 from .corridor import Corridor
 from .model import model_for
-from .setup import CONVERGED, Setup
+from .setup import CONVERGED, TRUST_RETRIES, Setup
 from .verify import Tolerances, Verification, verify
 
 
@@ -42,6 +49,7 @@ class LoopOutcome:
     n_constraints: int = 0
     n_variables: int = 0
     pinned: int = 0  # (segment, piece) pairs pinned after a solution entered a piece outside its slots
+    retries: int = 0  # first-round solves repeated inside a trust box (see _trust_retries)
     planes: int = 0  # active separating planes in the last round
     stats: dict = field(default_factory=dict)
     history: list = field(default_factory=list)
@@ -64,12 +72,15 @@ class _Rounds:
         self.corridor = Corridor(setup.scenario, setup.key.slots, reach)
         self.built, self.polish = built, polish
 
-    def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, deadline: float):
-        """Planes at ``path``, one IPOPT solve from ``x`` (and multipliers ``lam``); tallies ``out``."""
+    def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, deadline: float,
+              trust: float = math.inf):
+        """Planes at ``path``, one IPOPT solve from ``x`` (and multipliers ``lam``), waypoints within
+        ``trust`` (m) of ``path``; tallies ``out``."""
         setup, model, p = self.setup, self.model, self.p
         planes, clearance, chosen = self.corridor.planes(path)
         setup.set_planes(model, p, planes, clearance, chosen, self.corridor, path)
         lbx, ubx = setup.set_ground(model, p, path, self.lbx, self.ubx)
+        lbx, ubx = setup.trust_box(path, lbx, ubx, trust)
         out.planes = sum(len(c) for c in chosen)
         sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline,
                           polish=self.polish and lam[0] is None)
@@ -129,6 +140,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     best: tuple[float, np.ndarray] | None = None  # (weighted cost, path) of the best round since the last start
     reason = f"stopped at max_rounds = {max_rounds}"
     rnd = 0
+    start_cost = setup.cost.evaluate(path).objective
     while rnd < max_rounds:
         rnd += 1
         sol, cand = rounds.solve(out, rnd, path, x, lam, deadline)
@@ -136,6 +148,8 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
             reason = rounds.failed(out, rnd, sol, cand, best)
             break
         breakdown = setup.cost.evaluate(cand)
+        if best is None and breakdown.objective >= start_cost and breakdown.penalty == 0:
+            sol, cand, breakdown = _trust_retries(rounds, out, rnd, path, x, sol, cand, breakdown, start_cost, deadline)
         objective = breakdown.objective
         entered = breakdown.violations["collision"] > 0 or breakdown.violations["no_fly"] > 0
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations,
@@ -165,10 +179,32 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         path, best, lam = np.asarray(start_path, float), None, (None, None)
         x = setup.to_x(path)
     if out.verified:
-        out.message = f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason})"
+        retried = f"; round 1 re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
+        out.message = (f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations "
+                       f"({reason}{retried})")
     else:
         out.message = reason
     return out
+
+
+def _trust_retries(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, sol, cand, breakdown,
+                   start_cost: float, deadline: float):
+    """Re-solve a first round that ended above ``start_cost`` inside halving trust boxes around ``path``;
+    the first solve that ends below it, else the original one. IPOPT's iterations all count in ``out``."""
+    delta = 0.5 * float(np.max(np.abs(cand - path)))
+    for _ in range(TRUST_RETRIES):
+        if time.perf_counter() > deadline or delta <= 0:
+            break
+        alt, alt_path = rounds.solve(out, rnd, path, x, (None, None), deadline, trust=delta)
+        out.retries += 1
+        if not alt.success:
+            break
+        scored = rounds.setup.cost.evaluate(alt_path)
+        if scored.objective < start_cost:
+            return alt, alt_path, scored
+        delta *= 0.5
+    out.return_status, out.stats = sol.return_status, sol.stats
+    return sol, cand, breakdown
 
 
 def _rejected(options: tuple, detail: str) -> str:

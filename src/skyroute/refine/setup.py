@@ -30,6 +30,9 @@ TRUST = 1.0
 the ground bounds of the round (taken over that reach) hold for the whole of each segment."""
 CONVERGED = 5e-4
 """Relative improvement of the weighted cost between rounds below which the loop stops."""
+TRUST_RETRIES = 3
+"""Times a start's first round is solved again inside a halved trust box when it ended above the start's
+own weighted cost (the planes and ramps are linearised at the start, so a long step can be a worse one)."""
 _ATTACK_EQUALITY_DEG = 0.2  # attack tolerances below this use the equality form
 _BUCKETS = (0, 1, 2, 4, 8, 16, 32, 64, 128, 256)
 
@@ -167,6 +170,18 @@ class Setup:
             idx = np.arange(self.n - 2) * dim + k
             lbx[idx] = np.maximum(lbx[idx], x0[idx] - reach[1:-1] / S)
             ubx[idx] = np.minimum(ubx[idx], x0[idx] + reach[1:-1] / S)
+        return lbx, ubx
+
+    def trust_box(self, path: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+        """``lbx, ubx`` narrowed so that no interior waypoint moves more than ``delta`` (m) per coordinate
+        from ``path``; unchanged for an infinite ``delta``."""
+        if not math.isfinite(delta):
+            return lbx, ubx
+        k = (self.n - 2) * self.scenario.dim
+        x0 = ((np.asarray(path, float)[1:-1] - self.origin) / self.scale).ravel()
+        lbx, ubx = lbx.copy(), ubx.copy()
+        lbx[:k] = np.minimum(np.maximum(lbx[:k], x0 - delta / self.scale), ubx[:k])
+        ubx[:k] = np.maximum(np.minimum(ubx[:k], x0 + delta / self.scale), lbx[:k])
         return lbx, ubx
 
     def _ground_box(self, q: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
