@@ -107,7 +107,9 @@ EXAMPLE_WORLDS = ("paper_2d", "bug2_wall", "shapes_2d", "paper_3d", "shapes_3d",
 
 
 def _specs(quick: bool) -> list[dict]:
-    n2, n3, n_len = (4, 2, 3) if quick else (30, 10, 12)
+    # Twice the minimum counts: on seeds 10-29 alone, 3D SUCCESS was once 16/20 while seeds 0-9
+    # (the ones tuned against) showed 10/10.
+    n2, n3, n_len = (4, 2, 3) if quick else (60, 40, 12)
     specs = [{"world": w, "weights": "paper"} for w in EXAMPLE_WORLDS]
     specs += [{"world": w, "weights": "length"} for w in ("paper_2d", "bug2_wall")]
     specs += [{"world": f"random_2d_{k}", "weights": "paper"} for k in range(n2)]
