@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import platform
 import sys
 import time
@@ -41,6 +42,21 @@ def _environment() -> dict:
     return env
 
 
+def reference_workload_s() -> float:
+    """Seconds for a fixed pure-Python loop, best of 3: the host's speed at that moment.
+
+    These 2-core machines share their host, and the same loop has run 50% slower from one minute to the
+    next; recorded before and after each suite, it says whether a slow figure is the code or the host.
+    """
+    best = math.inf
+    for _ in range(3):
+        t0, acc = time.perf_counter(), 0
+        for i in range(1_000_000):
+            acc += i * i
+        best = min(best, time.perf_counter() - t0)
+    return round(best, 4)
+
+
 def to_markdown(name: str, result: dict, *, summary: bool = False) -> str:
     """A markdown rendering: the targets list, then (unless ``summary``) each table of rows."""
     lines = [f"### {name}", ""]
@@ -66,8 +82,10 @@ def to_markdown(name: str, result: dict, *, summary: bool = False) -> str:
     env = result.get("environment", {})
     if summary:
         lines.append(f"Full tables: [`benchmarks/results/{name}.md`](benchmarks/results/{name}.md). ")
+    ref = env.get("reference workload s")
+    host = f"; reference workload {ref[0]:.3g} s before, {ref[1]:.3g} s after (larger is a slower host)" if ref else ""
     lines.append(f"_run {result.get('date', '?')}, {result.get('elapsed_s', 0):.0f} s, "
-                 f"Python {env.get('python')}, {env.get('cores')} cores, quick={result.get('quick')}_")
+                 f"Python {env.get('python')}, {env.get('cores')} cores, quick={result.get('quick')}{host}_")
     return "\n".join(lines) + "\n"
 
 
@@ -83,12 +101,13 @@ def run_suite(name: str, *, quick: bool = False) -> dict:
     if name not in SUITES:
         raise SystemExit(f"unknown suite {name!r}; choose one of {', '.join(SUITES)} or 'all'")
     module = importlib.import_module(f"benchmarks.suite_{name}")
+    before = reference_workload_s()
     t0 = time.perf_counter()
     result = module.run(quick=quick)
     result["elapsed_s"] = time.perf_counter() - t0
     result["quick"] = quick
     result["date"] = time.strftime("%Y-%m-%d")
-    result["environment"] = _environment()
+    result["environment"] = _environment() | {"reference workload s": [before, reference_workload_s()]}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=2, default=_default))
     (RESULTS / f"{name}.md").write_text(to_markdown(name, result))
