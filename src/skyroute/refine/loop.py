@@ -179,7 +179,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         path, best, lam = np.asarray(start_path, float), None, (None, None)
         x = setup.to_x(path)
     if out.verified:
-        retried = f"; round 1 re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
+        retried = f"; a first round re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
         out.message = (f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations "
                        f"({reason}{retried})")
     else:
