@@ -28,6 +28,14 @@ GEO_PLAN = np.array([[-2511, -2168, 150], [-1000, -700, 150], [-1000, 200, 150],
                      [2661, 2224, 150]], float)
 
 
+@pytest.fixture
+def one_axes():
+    """A one-panel figure's (fig, ax), closed after the test."""
+    fig, axes = new_figure(1)
+    yield fig, axes[0][0]
+    plt.close(fig)
+
+
 def test_geo_valley_tags_keep_off_the_route_lines():
     """Every tag's box (its drawn patch) stays at least half a line width plus a pixel from the route and the
     plan, the lines' own width counted, not only their centre lines."""
@@ -54,22 +62,18 @@ def test_geo_valley_tags_keep_off_the_route_lines():
         plt.close(fig)
 
 
-def test_coincident_reference_lines_are_one_line_naming_both():
-    fig, axes = new_figure(1)
-    ax = axes[0][0]
-    try:
-        ax.plot([0, 10], [0.0, 3.0])
-        drawn = reference_lines(ax, [(30.0, "max_turn_deg 30", LIMIT), (30.0, "max_climb_deg 30", {"color": "tab:green", "ls": ":"}),
-                                     (-30.0, "-max_dive_deg 30", {"color": "tab:olive", "ls": ":"})])
-        labels = ax.get_legend_handles_labels()[1]
-        assert len(drawn) == 2
-        assert labels == ["max_turn_deg 30 and max_climb_deg 30", "-max_dive_deg 30"]  # in the order given
-        both = drawn[0]
-        assert both.get_color() == LIMIT["color"] and both.get_gapcolor() == "tab:green"
-        # Apart by more than the tolerance: two lines again.
-        assert len(reference_lines(ax, [(10.0, "a", LIMIT), (12.0, "b", LIMIT)], tol=1.0)) == 2
-    finally:
-        plt.close(fig)
+def test_coincident_reference_lines_are_one_line_naming_both(one_axes):
+    _, ax = one_axes
+    ax.plot([0, 10], [0.0, 3.0])
+    drawn = reference_lines(ax, [(30.0, "max_turn_deg 30", LIMIT), (30.0, "max_climb_deg 30", {"color": "tab:green", "ls": ":"}),
+                                 (-30.0, "-max_dive_deg 30", {"color": "tab:olive", "ls": ":"})])
+    labels = ax.get_legend_handles_labels()[1]
+    assert len(drawn) == 2
+    assert labels == ["max_turn_deg 30 and max_climb_deg 30", "-max_dive_deg 30"]  # in the order given
+    both = drawn[0]
+    assert both.get_color() == LIMIT["color"] and both.get_gapcolor() == "tab:green"
+    # Apart by more than the tolerance: two lines again.
+    assert len(reference_lines(ax, [(10.0, "a", LIMIT), (12.0, "b", LIMIT)], tol=1.0)) == 2
 
 
 def test_mesh_box_turn_panel_draws_its_equal_limits_once():
@@ -90,24 +94,20 @@ def test_mesh_box_turn_panel_draws_its_equal_limits_once():
         plt.close(fig)
 
 
-def test_markers_at_one_place_fan_out():
-    fig, axes = new_figure(1)
-    ax = axes[0][0]
-    try:
-        ax.set_xlim(0, 10)
-        ax.set_ylim(0, 10)
-        fig.canvas.draw()
-        offs = place_markers(ax, [[5, 5], [5, 5], [5.01, 5], [2, 2]], [7, 7, 7, 7], fixed=[([5, 5], 13)])
-        assert offs[3] == (0.0, 0.0)  # alone: left where it is
-        to_pt = 72.0 / fig.dpi
-        centres = [ax.transData.transform([5, 5]) * to_pt] + [
-            ax.transData.transform(p) * to_pt + o for p, o in zip([[5, 5], [5, 5], [5.01, 5]], offs[:3], strict=True)]
-        sizes = [13, 7, 7, 7]
-        for i in range(len(centres)):
-            for j in range(i + 1, len(centres)):
-                assert np.hypot(*(centres[i] - centres[j])) >= 0.5 * (sizes[i] + sizes[j]), (i, j)
-    finally:
-        plt.close(fig)
+def test_markers_at_one_place_fan_out(one_axes):
+    fig, ax = one_axes
+    ax.set_xlim(0, 10)
+    ax.set_ylim(0, 10)
+    fig.canvas.draw()
+    offs = place_markers(ax, [[5, 5], [5, 5], [5.01, 5], [2, 2]], [7, 7, 7, 7], fixed=[([5, 5], 13)])
+    assert offs[3] == (0.0, 0.0)  # alone: left where it is
+    to_pt = 72.0 / fig.dpi
+    centres = [ax.transData.transform([5, 5]) * to_pt] + [
+        ax.transData.transform(p) * to_pt + o for p, o in zip([[5, 5], [5, 5], [5.01, 5]], offs[:3], strict=True)]
+    sizes = [13, 7, 7, 7]
+    for i in range(len(centres)):
+        for j in range(i + 1, len(centres)):
+            assert np.hypot(*(centres[i] - centres[j])) >= 0.5 * (sizes[i] + sizes[j]), (i, j)
 
 
 @pytest.fixture(scope="module")
@@ -128,48 +128,40 @@ def _marker_centres(ax, fig):
     return out
 
 
-def test_flight_event_markers_are_not_drawn_on_each_other(moving_flight):
+def test_flight_event_markers_are_not_drawn_on_each_other(moving_flight, one_axes):
     """moving_obstacle: the replan starts where the obstacle is detected, the rejoin is at the goal."""
     from skyroute.viz.online import draw_flight
 
     f = moving_flight
     kinds = [e.kind.value for e in f.events]
     assert "rejoin" in kinds and "detection" in kinds and "replan_start" in kinds
-    fig, axes = new_figure(1)
-    ax = axes[0][0]
-    try:
-        draw_flight(ax, f)
-        fig.canvas.draw()
-        marks = _marker_centres(ax, fig)
-        assert len(marks) >= 5, marks
-        for i in range(len(marks)):
-            for j in range(i + 1, len(marks)):
-                (a, sa, la), (b, sb, lb) = marks[i], marks[j]
-                assert np.hypot(*(a - b)) >= 0.5 * (sa + sb), (la, lb)
-        # Each marker moved off its place has a leader back to it.
-        moved = sum(1 for ln in ax.get_lines() if ln.get_transform() != ax.transData and ln.get_markersize() == 7)
-        leaders = [a for a in ax.texts if a.get_text() == "" and getattr(a, "arrow_patch", None) is not None]
-        assert moved >= 2 and len(leaders) == moved
-    finally:
-        plt.close(fig)
+    fig, ax = one_axes
+    draw_flight(ax, f)
+    fig.canvas.draw()
+    marks = _marker_centres(ax, fig)
+    assert len(marks) >= 5, marks
+    for i in range(len(marks)):
+        for j in range(i + 1, len(marks)):
+            (a, sa, la), (b, sb, lb) = marks[i], marks[j]
+            assert np.hypot(*(a - b)) >= 0.5 * (sa + sb), (la, lb)
+    # Each marker moved off its place has a leader back to it.
+    moved = sum(1 for ln in ax.get_lines() if ln.get_transform() != ax.transData and ln.get_markersize() == 7)
+    leaders = [a for a in ax.texts if a.get_text() == "" and getattr(a, "arrow_patch", None) is not None]
+    assert moved >= 2 and len(leaders) == moved
 
 
-def test_moving_obstacle_ghosts_lie_inside_the_map(moving_flight):
+def test_moving_obstacle_ghosts_lie_inside_the_map(moving_flight, one_axes):
     """The flight reaches y = 30 m, the top of the world, where the t = 14 s ghost was cut by the frame."""
     from skyroute.viz.online import draw_flight
 
-    fig, axes = new_figure(1)
-    ax = axes[0][0]
-    try:
-        draw_flight(ax, moving_flight)
-        ghosts = [p for p in ax.patches if isinstance(p, PolygonPatch) and p.get_linestyle() == ":"]
-        assert len(ghosts) >= 4
-        xy = np.vstack([p.get_xy() for p in ghosts])
-        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-        assert x0 <= xy[:, 0].min() and xy[:, 0].max() <= x1 and y0 <= xy[:, 1].min() and xy[:, 1].max() <= y1
-        assert y1 > moving_flight.scenario.bounds.hi[1]  # widened past the world for it
-    finally:
-        plt.close(fig)
+    _, ax = one_axes
+    draw_flight(ax, moving_flight)
+    ghosts = [p for p in ax.patches if isinstance(p, PolygonPatch) and p.get_linestyle() == ":"]
+    assert len(ghosts) >= 4
+    xy = np.vstack([p.get_xy() for p in ghosts])
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    assert x0 <= xy[:, 0].min() and xy[:, 0].max() <= x1 and y0 <= xy[:, 1].min() and xy[:, 1].max() <= y1
+    assert y1 > moving_flight.scenario.bounds.hi[1]  # widened past the world for it
 
 
 def test_3d_terrain_colours_read_on_the_white_page():

@@ -76,11 +76,15 @@ class Setup:
 
     # ---- frames ---------------------------------------------------------------------------------
 
+    def scaled(self, points: np.ndarray) -> np.ndarray:
+        """Points (m) in the model's frame, flattened: ``(P - origin) / scale``."""
+        return ((np.asarray(points, float) - self.origin) / self.scale).ravel()
+
     def to_x(self, path: np.ndarray) -> np.ndarray:
         """Scaled decision vector of a (N, dim) path (m): interior waypoints, then the turn epigraph ``|theta_i|``."""
         p = np.asarray(path, float)
         h = np.diff(p[:, :2], axis=0)
-        return np.r_[((p[1:-1] - self.origin) / self.scale).ravel(), angle_between(h[:-1], h[1:])]
+        return np.r_[self.scaled(p[1:-1]), angle_between(h[:-1], h[1:])]
 
     def to_path(self, x: np.ndarray) -> np.ndarray:
         """(N, dim) path (m) of a scaled decision vector, with the scenario's start and goal at its ends."""
@@ -127,7 +131,7 @@ class Setup:
             for k, hill in enumerate(s.terrain.hills[: key.hills]):
                 hills[k] = (*hill.center, hill.height, hill.sigma)
         p[lay["hills"]] = hills.ravel()
-        p[lay["ends"]] = ((np.vstack([s.start_point, s.goal_point]) - self.origin) / self.scale).ravel()
+        p[lay["ends"]] = self.scaled(np.vstack([s.start_point, s.goal_point]))
         p[lay["planes"]] = self.empty_planes(model).ravel()
         p[lay["ramp_planes"]] = np.repeat(self.empty_planes(model)[:, :1, :], self.key.samples + 2, axis=1).ravel()
         return p
@@ -165,7 +169,7 @@ class Setup:
         p[lay["ground_ceiling"]] = ceiling
         reach = np.minimum(np.r_[delta[0], delta], np.r_[delta, delta[-1]])  # per waypoint: both segments' boxes
         lbx, ubx = lbx.copy(), ubx.copy()
-        x0 = ((q[1:-1] - self.origin) / S).ravel()
+        x0 = self.scaled(q[1:-1])
         for k in (0, 1):
             idx = np.arange(self.n - 2) * dim + k
             lbx[idx] = np.maximum(lbx[idx], x0[idx] - reach[1:-1] / S)
@@ -178,7 +182,7 @@ class Setup:
         if not math.isfinite(delta):
             return lbx, ubx
         k = (self.n - 2) * self.scenario.dim
-        x0 = ((np.asarray(path, float)[1:-1] - self.origin) / self.scale).ravel()
+        x0 = self.scaled(np.asarray(path, float)[1:-1])
         lbx, ubx = lbx.copy(), ubx.copy()
         lbx[:k] = np.minimum(np.maximum(lbx[:k], x0 - delta / self.scale), ubx[:k])
         ubx[:k] = np.maximum(np.minimum(ubx[:k], x0 + delta / self.scale), lbx[:k])
