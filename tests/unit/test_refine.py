@@ -352,8 +352,9 @@ def test_random_3d_worlds_success_is_verified(data):
 
 def test_a_straight_plan_that_stops_early_above_its_cost_ends_below_it():
     """Random 3D world 7: the plan is a straight line, a saddle of the objective. IPOPT's acceptable-level
-    stop once left the NLP above the plan's cost (0.0378 against 0.0332, a fallback); the first round is
-    now solved again in a trust box (before, the polish to IPOPT's tolerance rescued it)."""
+    stop once left the NLP above the plan's cost (0.0378 against 0.0332, a fallback); the polish to
+    IPOPT's tolerance, then the trust box rescued it, and since the ramps read every slot and the ground
+    the first round descends at once."""
     from benchmarks.worlds import random_world_3d
 
     plan = skyroute.plan(random_world_3d(7), "lattice", seed=0)
@@ -362,15 +363,13 @@ def test_a_straight_plan_that_stops_early_above_its_cost_ends_below_it():
     assert rep.status is RefineStatus.SUCCESS
     assert traj.verification.ok
     assert rep.cost_after.objective < plan.cost.objective - 1e-3
-    assert "trust box" in rep.message or "run to IPOPT's tolerance" in rep.message
 
 
-@pytest.mark.parametrize("seed", [20, 29])
+@pytest.mark.parametrize("seed", [1, 20])
 def test_a_first_round_above_its_start_is_solved_again_in_a_trust_box(seed):
-    """Random 3D worlds 20 and 29 (outside the benchmark's seeds): the planes linearised at the smoothed
-    start let round 1 step to a path the cost model rates above that start, and every start ended above
-    the plan (FALLBACK_DISCRETE). Halving the step until the weighted cost drops gives SUCCESS, below the
-    plan and below the start."""
+    """Random 3D worlds 1 and 20: the planes linearised at the smoothed start let round 1 step to a path
+    the cost model rates above that start (on world 20 every start once ended above the plan, a
+    FALLBACK_DISCRETE). Halving the step until the weighted cost drops gives SUCCESS, below the plan."""
     from benchmarks.worlds import random_world_3d
 
     plan = skyroute.plan(random_world_3d(seed), "lattice", seed=0)

@@ -145,3 +145,18 @@ def test_sphere_and_cone_planes_in_3d():
             pts = rng.uniform(pc.lo, pc.hi, size=(5000, 3))
             inside = pts[pc.shape.sdf(pts) <= 0]
             assert np.all(inside @ planes[i, k, :3] <= planes[i, k, 3] + 1e-7)
+
+
+def test_slots_hold_the_nearest_piece_of_each_shape_before_a_second_piece_of_one():
+    """A ring's convex cover puts many pieces at the same clearance; ranked by distance alone they took
+    every slot, and the box 2 m away had neither a plane nor a ramp in the NLP."""
+    scenario = scenario_from_dict({
+        "bounds": {"min": [0, 0], "max": [40, 20]}, "start": {"position": [1, 10]}, "goal": {"position": [39, 10]},
+        "vehicle": {"radius": 0.0}, "obstacles": [{"type": "box", "min": [15, 2], "max": [25, 8]}],
+        "no_fly": [{"type": "annulus", "center": [20, 15], "r_inner": 2, "r_outer": 4.5}]})
+    corridor = Corridor(scenario, slots=3, reach=5.0)
+    _, clearance, chosen = corridor.planes(np.array([[15.0, 10.0], [25.0, 10.0]]))
+    shapes = [(corridor.pieces[j].group, corridor.pieces[j].index) for j in chosen[0]]
+    assert shapes == [("no_fly", 0), ("obstacles", 0), ("no_fly", 0)]
+    np.testing.assert_allclose(clearance[0, 1], 2.0, atol=1e-9)  # the box's clearance, exactly
+    assert clearance[0, 0] == pytest.approx(0.5, abs=0.01)  # the ring's outer radius 4.5 at 5 m from its centre

@@ -44,3 +44,62 @@ def test_structured_derivatives_match_casadi_ad(key):
         for got, want in ((grad, grad_ref), (jac, jac_ref), (hess, hess_ref)):
             got = np.asarray(ca.DM(got).full())
             np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10 * max(1.0, np.abs(want).max()))
+
+
+def _model_and_true_cost(scenario, path: np.ndarray, weights):
+    """The model's objective at ``path`` with its planes linearised there (regulariser off), and
+    CostModel's weighted cost of the same path."""
+    from skyroute.core.cost import CostModel
+    from skyroute.refine.corridor import Corridor
+    from skyroute.refine.model import model_for
+    from skyroute.refine.setup import Setup
+
+    cost = CostModel(scenario).with_weights(weights)
+    setup = Setup(scenario, cost, len(path), margin=0.01, l_min=0.01, l_max=1e4,
+                  ref_length=float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+    model, _ = model_for(setup.key)
+    p = setup.parameters(model)
+    p[model.parameters.slices["reg"]] = 0.0
+    corridor = Corridor(scenario, setup.key.slots, cost.influence + 1.0)
+    setup.set_planes(model, p, *corridor.planes(path), corridor, path)
+    f = model._solver_for(False, False).get_function("nlp_grad_f")
+    return float(f(setup.to_x(path), p)[0]), cost.evaluate(path).objective
+
+
+_ONLY = {term: 0.0 for term in ("length", "turn", "altitude", "threat", "obstacle", "no_fly", "attack")}
+
+
+@pytest.mark.parametrize("term", ["obstacle", "no_fly"])
+def test_the_ramps_at_the_linearisation_path_are_what_the_cost_model_charges_2d(term):
+    """A path between a U-shaped prism (split into convex pieces) and a no-fly box, each 1 m away: the
+    model charged the U's ramp at half (each piece weighed 1 / pieces) and the no-fly zone not at all
+    (only slot 0's ramp was read)."""
+    from skyroute.io import scenario_from_dict
+    from skyroute import Weights
+
+    scenario = scenario_from_dict({
+        "bounds": {"min": [0, 0], "max": [40, 20]}, "start": {"position": [1, 10]}, "goal": {"position": [39, 10]},
+        "vehicle": {"radius": 0.0, "max_turn_deg": 60},
+        "obstacles": [{"type": "prism", "vertices": [[10, 11], [30, 11], [30, 19], [27, 19], [27, 14], [13, 14],
+                                                     [13, 19], [10, 19]]}],
+        "no_fly": [{"type": "box", "min": [10, 2], "max": [30, 9]}]})
+    path = np.c_[np.linspace(1, 39, 20), np.full(20, 10.0)]
+    model, true = _model_and_true_cost(scenario, path, Weights(**{**_ONLY, term: 1.0}))
+    assert true > 0.2
+    assert true * 0.99 <= model <= true * 1.08  # never under-charged; the smooth max costs a few percent
+
+
+def test_the_obstacle_ramp_sees_the_ground_as_the_cost_model_does_3d():
+    """CostModel's obstacle clearance includes the terrain; the model's ramp did not (0.02 against 0.42)."""
+    from skyroute.io import scenario_from_dict
+    from skyroute import Weights
+
+    scenario = scenario_from_dict({
+        "bounds": {"min": [0, 0, 0], "max": [3000, 2000, 1000]}, "start": {"position": [100, 1000, 150]},
+        "goal": {"position": [2900, 1000, 150]},
+        "vehicle": {"radius": 5.0, "altitude": {"min": 30, "max": 900, "cruise": 150}},
+        "terrain": {"hills": [{"center": [1500, 1000], "height": 100, "sigma": 300}]}})
+    path = np.c_[np.linspace(100, 2900, 30), np.full(30, 1000.0), np.full(30, 150.0)]
+    model, true = _model_and_true_cost(scenario, path, Weights(**{**_ONLY, "obstacle": 1.0}))
+    assert true > 0.3
+    assert true * 0.99 <= model <= true * 1.05

@@ -293,34 +293,50 @@ class Corridor:
                 if plane is not None and (forced or d - self.scenario.vehicle.radius < self.reach):
                     cand[i].append(((0 if forced else 1, d), int(j), plane, d))
         for i in range(m):
-            for k, (_, j, plane, d) in enumerate(sorted(cand[i], key=lambda c: c[0])[: self.slots]):
+            for k, (_, j, plane, d) in enumerate(self._rank(cand[i])[: self.slots]):
                 out[i, k] = plane
                 dist[i, k] = d
                 chosen[i].append(j)
         return out, dist, chosen
 
-    def ramp_planes(self, path: np.ndarray, planes: np.ndarray, chosen: list[list[int]], samples: int) -> np.ndarray:
-        """(N-1, samples + 2, dim+1) planes ``(n, beta)`` for the ramp of each segment's first slot piece:
-        tangent to the piece at the nearest point of each sample ``a + t (b - a)``, ``t = k / (samples + 1)``.
+    def _rank(self, cand: list) -> list:
+        """One segment's candidates in slot order: the nearest piece of every shape before any shape's
+        second piece, forced pieces first within each tier, then by distance. Ranked by distance alone,
+        the pieces of one split shape took every slot (a U-shaped prism, a ring's convex cover), and a
+        no-fly zone a metre away had neither a plane nor a ramp in the NLP."""
+        seen: dict[tuple[str, int], int] = {}
+        tiered = []
+        for c in sorted(cand, key=lambda c: c[0]):
+            shape = (self.pieces[c[1]].group, self.pieces[c[1]].index)
+            tiered.append((min(seen.get(shape, 0), 1), c))
+            seen[shape] = seen.get(shape, 0) + 1
+        return [c for _, c in sorted(tiered, key=lambda tc: (tc[0], tc[1][0]))]
 
-        Meshes (no exact distance) and segments without a piece reuse the slot's plane (``planes``).
+    def ramp_planes(self, path: np.ndarray, planes: np.ndarray, chosen: list[list[int]], samples: int) -> np.ndarray:
+        """(N-1, samples + 2, slots, dim+1) planes ``(n, beta)`` for the ramp of each slot's piece: tangent to
+        the piece at the nearest point of each sample ``a + t (b - a)``, ``t = k / (samples + 1)``.
+
+        Meshes (no exact distance) and empty slots reuse the slot's plane (``planes``). Pieces beyond the
+        ramps' reach at the path get their tangent planes too: with the slot's plane alone they were
+        overcharged once a round moved towards them (16% more iterations on the random 3D suite).
         """
         p = np.asarray(path, float)
         m, dim = len(p) - 1, self.dim
         ts = np.arange(samples + 2) / (samples + 1)
-        out = np.repeat(planes[:, :1, :], samples + 2, axis=1).copy()
-        by_piece: dict[int, list[int]] = {}
+        out = np.repeat(planes[:, None], samples + 2, axis=1).copy()
+        by_piece: dict[int, list[tuple[int, int]]] = {}
         for i, js in enumerate(chosen[:m]):
-            if js and self.pieces[js[0]].convex:
-                by_piece.setdefault(js[0], []).append(i)
-        for j, segs in by_piece.items():
-            pc = self.pieces[j]
-            a, b = p[segs], p[np.asarray(segs) + 1]
+            for k, j in enumerate(js):
+                if self.pieces[j].convex:
+                    by_piece.setdefault(j, []).append((i, k))
+        for j, pairs in by_piece.items():
+            segs, ks = (np.array(v) for v in zip(*pairs, strict=True))
+            a, b = p[segs], p[segs + 1]
             q = (a[:, None, :] + ts[None, :, None] * (b - a)[:, None, :]).reshape(-1, dim)
-            n, beta, ok = _tangent_planes(pc, q)
+            n, beta, ok = _tangent_planes(self.pieces[j], q)
             ok = ok.reshape(len(segs), -1)
             cand = np.concatenate([n, beta[:, None]], axis=1).reshape(len(segs), samples + 2, dim + 1)
-            out[segs] = np.where(ok[:, :, None], cand, out[segs])
+            out[segs, :, ks] = np.where(ok[:, :, None], cand, out[segs, :, ks])
         return out
 
     def _separate(self, j: int, a: np.ndarray, b: np.ndarray, segs: np.ndarray):

@@ -5,7 +5,7 @@ the planes as parameters of the cached model (:mod:`.model`) and re-solves from 
 round's solution is clear of every convex piece in its slots by construction, so it is normally
 verified at once; the loop then only tightens the planes towards the optimum and stops when the
 objective no longer moves, at ``max_rounds`` or at the deadline. A piece that a solution still enters
-(it was not in that segment's slots) is pinned to the segment for the next round.
+(it was not in that segment's slots) is pinned to the segment, and the round is solved again.
 
 The planes and the ramps they carry are a model of the clearance linearised at the round's path, exact
 there and pessimistic away from it. A first round that ends above its start's weighted cost has trusted
@@ -26,6 +26,10 @@ from ..core.collision import CollisionWorld
 from .corridor import Corridor
 from .model import model_for
 from .setup import CONVERGED, TRUST_RETRIES, Setup
+
+REGRESSED = 5e-3
+"""A round whose weighted cost rose by more than this fraction over the best round's has regressed (a
+converged round moves by less than :data:`~.setup.CONVERGED` either way)."""
 from .verify import Tolerances, Verification, verify
 
 
@@ -73,22 +77,41 @@ class _Rounds:
         self.built, self.polish = built, polish
 
     def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, deadline: float,
-              trust: float = math.inf):
+              trust: float = math.inf, polish: bool = False):
         """Planes at ``path``, one IPOPT solve from ``x`` (and multipliers ``lam``), waypoints within
-        ``trust`` (m) of ``path``; tallies ``out``."""
+        ``trust`` (m) of ``path``, to IPOPT's tolerance if ``polish``; tallies ``out``."""
         setup, model, p = self.setup, self.model, self.p
         planes, clearance, chosen = self.corridor.planes(path)
         setup.set_planes(model, p, planes, clearance, chosen, self.corridor, path)
         lbx, ubx = setup.set_ground(model, p, path, self.lbx, self.ubx)
         lbx, ubx = setup.trust_box(path, lbx, ubx, trust)
         out.planes = sum(len(c) for c in chosen)
-        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam[0], lam_x0=lam[1], deadline=deadline,
-                          polish=self.polish and lam[0] is None)
+        lam_g = None if lam[0] is None else self._carry(lam[0], lam[2], chosen)
+        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam_g, lam_x0=lam[1], deadline=deadline,
+                          polish=polish or (self.polish and lam[0] is None))
+        sol.chosen = chosen
         if sol.return_status == "Invalid_Option":  # a value IPOPT accepts by type but not at solve time
             raise ValueError(_rejected(setup.key.ipopt, "IPOPT returned Invalid_Option"))
         out.rounds, out.iterations, out.solve_time_s = rnd, out.iterations + sol.iterations, out.solve_time_s + sol.time_s
         out.return_status, out.stats = sol.return_status, sol.stats
         return sol, setup.to_path(sol.x)
+
+    def _carry(self, lam_g: np.ndarray, before: list[list[int]], now: list[list[int]]) -> np.ndarray:
+        """The last round's multipliers with each plane row's moved to the slot its piece holds now (0 for
+        a piece new to the segment). Left in place, a touching plane's multiplier lands on another
+        piece's row whenever the slots are re-ranked, and the warm round starts far from a KKT point."""
+        lam_g = np.array(lam_g, float)
+        K = self.setup.key.slots
+        for name in ("planes_start", "planes_end"):
+            sl = self.model.rows.slices[name]
+            old = lam_g[sl].reshape(-1, K)
+            new = np.zeros_like(old)
+            for i, (was, js) in enumerate(zip(before, now, strict=True)):
+                for k, j in enumerate(js):
+                    if j in was:
+                        new[i, k] = old[i, was.index(j)]
+            lam_g[sl] = new.ravel()
+        return lam_g
 
     def failed(self, out: LoopOutcome, rnd: int, sol, cand: np.ndarray, best) -> str:
         """Record an unsuccessful solve; the best earlier round stands if it verifies. Returns the reason."""
@@ -134,20 +157,33 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     model = rounds.model
     path = np.asarray(start_path, float)
     x = setup.to_x(path)
-    lam = (None, None)  # multipliers of the last round: the next one starts from them
+    lam = (None, None, None)  # multipliers of the last round and its slots' pieces: the next one starts from them
     out = LoopOutcome(path, False, None, "not run", "", build_s=model.build_s if rounds.built else 0.0,
                       built=rounds.built, n_constraints=model.n_constraints, n_variables=model.n_variables)
     best: tuple[float, np.ndarray] | None = None  # (weighted cost, path) of the best round since the last start
     reason = f"stopped at max_rounds = {max_rounds}"
-    rnd = 0
+    rnd, polish_warm = 0, False
     start_cost = setup.cost.evaluate(path).objective
     while rnd < max_rounds:
         rnd += 1
-        sol, cand = rounds.solve(out, rnd, path, x, lam, deadline)
+        sol, cand = rounds.solve(out, rnd, path, x, lam, deadline, polish=polish_warm)
         if not sol.success:
             reason = rounds.failed(out, rnd, sol, cand, best)
             break
         breakdown = setup.cost.evaluate(cand)
+        if (setup.scenario.dim == 3 and best is not None and sol.return_status == "Solved_To_Acceptable_Level"
+                and breakdown.penalty == 0 and breakdown.objective > best[0] * (1 + REGRESSED)
+                and time.perf_counter() < deadline):
+            # A warm round that stopped at IPOPT's acceptable level above the round it started from had
+            # stopped a few iterations in, on its way back from re-centring (random 3D world 0: 0.0596
+            # after 9 iterations from 0.0564; to tolerance 0.0543, and 0.0302 four rounds on). It is solved
+            # again to tolerance, and so is every later round. In 2D the same rule bought 0.2% of cost on
+            # the random suite for 49% more iterations, so 2D keeps the early stop.
+            polish_warm = True
+            alt, alt_path = rounds.solve(out, rnd, path, x, lam, deadline, polish=True)
+            scored = setup.cost.evaluate(alt_path) if alt.success else None
+            if scored is not None and scored.objective < breakdown.objective:
+                sol, cand, breakdown = alt, alt_path, scored
         if best is None and breakdown.objective >= start_cost and breakdown.penalty == 0:
             sol, cand, breakdown = _trust_retries(rounds, out, rnd, path, x, sol, cand, breakdown, start_cost, deadline)
         objective = breakdown.objective
@@ -156,10 +192,18 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
                             "objective": objective})
         if on_round is not None:
             on_round(rnd, f"round {rnd}: {sol.iterations} IPOPT iterations, weighted cost {objective:.6g}")
+        if entered and time.perf_counter() < deadline:
+            # The solution entered a piece that was not in its segment's slots: solve the round again
+            # from the same path with that piece pinned there. Stopping at the best earlier round
+            # instead left worlds two rounds short of their optimum (random 2D world 56: 0.22 against 0.19).
+            pinned = rounds.pin(cand, verify(setup.scenario, cand, world, tolerances))
+            if pinned:
+                out.pinned += pinned
+                continue
         improved = best is None or objective < best[0] - CONVERGED * abs(best[0])
         if best is None or objective < best[0]:
             best = (objective, cand)
-        path, x, lam = cand, sol.x, (sol.lam_g, sol.lam_x)
+        path, x, lam = cand, sol.x, (sol.lam_g, sol.lam_x, sol.chosen)
         timed_out = time.perf_counter() > deadline
         if improved and not entered and not timed_out and rnd < max_rounds:
             continue
@@ -176,7 +220,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
             break
         # Start again from the start path (clear, unlike the rounds since, which were not verified), with
         # the pieces pinned where a solution entered them.
-        path, best, lam = np.asarray(start_path, float), None, (None, None)
+        path, best, lam = np.asarray(start_path, float), None, (None, None, None)
         x = setup.to_x(path)
     if out.verified:
         retried = f"; a first round re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
@@ -195,7 +239,7 @@ def _trust_retries(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray
     for _ in range(TRUST_RETRIES):
         if time.perf_counter() > deadline or delta <= 0:
             break
-        alt, alt_path = rounds.solve(out, rnd, path, x, (None, None), deadline, trust=delta)
+        alt, alt_path = rounds.solve(out, rnd, path, x, (None, None, None), deadline, trust=delta)
         out.retries += 1
         if not alt.success:
             break

@@ -21,7 +21,10 @@ Objective (CostModel's weighted terms, smooth where it is not)::
 
 ``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
 ``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
-the clearance to its piece, so the ramp is never under-charged). ``f_obs`` also holds the boundary fence:
+the clearance to its piece, so the ramp is never under-charged). ``f_obs`` and ``f_nf`` are each the
+smooth max (a P-norm) of the ramps of their group's slots, as CostModel charges the nearest shape of
+the group; over terrain ``f_obs`` also holds the ground's ramp (CostModel's obstacle clearance includes
+the ground: the vertical gap scaled by the slope). ``f_obs`` also holds the boundary fence:
 ``softplus(1 - c_w / boundary_margin)`` for the nearer wall in x and the nearer in y (``c_w`` the clearance
 to the wall beyond the vehicle radius; one ramp per axis, not four, keeps the objective's evaluation cheap). Like
 CostModel, which takes the larger of the obstacle ramp and the nearest wall's, the walls and the obstacle
@@ -133,6 +136,7 @@ class Solution:
     iterations: int
     time_s: float
     stats: dict
+    chosen: list | None = None  # the pieces in each segment's slots (set by the corridor loop)
 
 
 class _Layout:
@@ -256,9 +260,9 @@ def _variables(ca, key: ModelKey) -> _Symbols:
     for name, k in (("origin", dim), ("scale", 1), ("coef", len(TERM_ORDER)), ("reg", 1), ("L0", 1), ("lmin", 1),
                     ("lmax", 1), ("start_course", 2), ("attack_course", 2), ("attack_cos", 1),
                     ("planes", m * K * (dim + 1)), ("ramp_weights", m * K * 2),
-                    ("ramp_planes", m * (key.samples + 2) * (dim + 1)), ("margin", 1), ("influence", 1),
+                    ("ramp_planes", m * (key.samples + 2) * K * (dim + 1)), ("margin", 1), ("influence", 1),
                     # fence: centre (x, y) and half-widths of the walls offset by the radius, margin, on (1/0)
-                    ("fence", 6), ("threats", key.threats * (dim + 2)), ("cruise", 1), ("terrain_base", 1),
+                    ("fence", 6), ("radius", 1), ("threats", key.threats * (dim + 2)), ("cruise", 1), ("terrain_base", 1),
                     ("hills", key.hills * 4), ("ends", 2 * dim)):
         p(name, k)
     if key.grid is not None or key.hills > 0:
@@ -271,7 +275,7 @@ def _variables(ca, key: ModelKey) -> _Symbols:
     U = X[:, 1:] - X[:, :-1]
     h2 = U[0, :] ** 2 + U[1, :] ** 2
     common = ca.vertcat(S, coef[0], coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
-                        q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"])
+                        q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"], q["radius"])
     return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, tau, ca.vertcat(ca.vec(Xi), tau),
                     ca.repmat(sym["origin"], 1, n) + S * X, U, h2, ca.sqrt(h2 + EPS), segment_functions(ca, key),
                     common)
@@ -282,7 +286,7 @@ def _objective(ca, key: ModelKey, v: _Symbols):
     q, m = v.sym, key.n - 1
     PL = ca.reshape(q["planes"], key.slots * (key.dim + 1), m)
     RW = ca.reshape(q["ramp_weights"], 2 * key.slots, m)
-    RP = ca.reshape(q["ramp_planes"], (key.samples + 2) * (key.dim + 1), m)
+    RP = ca.reshape(q["ramp_planes"], (key.samples + 2) * key.slots * (key.dim + 1), m)
     seg_args = [v.W[:, :-1], v.W[:, 1:], PL, RW, RP, ca.repmat(v.common, 1, m)]
     return q["coef"][1] * ca.sum1(v.tau) + ca.sum2(v.fns.cost.map(m, "serial")(*seg_args)), seg_args
 

@@ -13,16 +13,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .ramps import ramp_cost, softplus
+
 if TYPE_CHECKING:
     from .model import ModelKey
 
 EPS = 1e-12  # squared-length smoothing (scaled units): keeps sqrt differentiable at 0
-_BETA = 20.0  # sharpness of softplus in the ramps (units of the ramp, which runs 0..1)
-
-
-def softplus(ca, x):
-    """Smooth max(x, 0) with width 1 / _BETA; the fmax/fabs kinks cancel, the sum is smooth."""
-    return ca.fmax(x, 0) + ca.log(1 + ca.exp(-_BETA * ca.fabs(x))) / _BETA
 
 
 def block_assembly(dim: int, n: int, nx: int):
@@ -80,7 +76,7 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     """One segment a-b (m): its weighted cost, plane rows and altitude rows, and their derivatives.
 
     ``common = [S, c_len, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise, base, reg m / L0^2,
-    threats, hills, fence]``. The cost is ``c_len |u| + |u| * trapezoid[...] + reg m |u|^2 / L0^2``.
+    threats, hills, fence, radius]``. The cost is ``c_len |u| + |u| * trapezoid[...] + reg m |u|^2 / L0^2``.
 
     The Hessian block is assembled from the samples' own ``dim x dim`` Hessians (each sample ``q = a + t u``
     is affine in ``(a, b)``) and the length's closed form, instead of differentiating the whole segment
@@ -91,8 +87,8 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     a, b = ca.SX.sym("a", dim), ca.SX.sym("b", dim)
     pl = ca.SX.sym("planes", K * (dim + 1))
     rw = ca.SX.sym("ramp_w", 2 * K)
-    rp = ca.SX.sym("ramp_planes", (ns + 2) * (dim + 1))  # slot 0's piece, tangent at each sample
-    common = ca.SX.sym("common", 11 + key.threats * (dim + 2) + 4 * key.hills + 6)
+    rp = ca.SX.sym("ramp_planes", (ns + 2) * K * (dim + 1))  # each slot's piece, tangent at each sample
+    common = ca.SX.sym("common", 11 + key.threats * (dim + 2) + 4 * key.hills + 7)
     S, c_len, reg = common[0], common[1], common[10]
     point = _point_function(ca, key)
     terrain_rows = dim == 3 and (key.grid is not None or key.hills > 0)
@@ -104,7 +100,7 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
     for j in range(ns + 2):
         t, wt = j / (ns + 1), (0.5 if j in (0, ns + 1) else 1.0)
         E = ca.horzcat((1 - t) * ca.SX.eye(dim), t * ca.SX.eye(dim))  # q = E (a, b)
-        f, g, H, agl, H_agl = point(a + t * u, pl[: dim + 1], rp[j * (dim + 1) : (j + 1) * (dim + 1)], rw[:2], common)
+        f, g, H, agl, H_agl = point(a + t * u, pl, rp[j * K * (dim + 1) : (j + 1) * K * (dim + 1)], rw, common)
         acc, grad_acc, hess_acc = acc + wt * f, grad_acc + wt * (E.T @ g), hess_acc + wt * (E.T @ H @ E)
         if terrain_rows and 0 < j < ns + 1:
             alt_rows.append(agl / S)
@@ -117,40 +113,67 @@ def segment_functions(ca, key: ModelKey) -> SegmentFunctions:
             + length * hess_acc / (ns + 1) + 2 * reg * (D.T @ D))
     hess = lam_f * hess + hess_alt
     ins = [a, b, pl, rw, rp, common]
+    cse = {"cse": True}  # common subexpressions merged: 8% fewer instructions
     rows_a = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], a) - pl[k * (dim + 1) + dim] for k in range(K)]
     rows_b = [ca.dot(pl[k * (dim + 1) : k * (dim + 1) + dim], b) - pl[k * (dim + 1) + dim] for k in range(K)]
     alt = ca.vertcat(*alt_rows) if alt_rows else ca.SX(0, 1)
     return SegmentFunctions(
-        cost=ca.Function("segment_cost", ins, [cost]),
-        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ca.vertcat(a, b))]),
-        hess=ca.Function("segment_hess", [*ins, lam_f, lam_alt], [ca.vec(ca.densify(hess))]),
+        cost=ca.Function("segment_cost", ins, [cost], cse),
+        grad=ca.Function("segment_grad", ins, [ca.gradient(cost, ca.vertcat(a, b))], cse),
+        hess=ca.Function("segment_hess", [*ins, lam_f, lam_alt], [ca.vec(ca.densify(hess))], cse),
         rows=ca.Function("segment_rows", [a, b, pl, common],
                          [ca.vertcat(*rows_a) / S, ca.vertcat(*rows_b) / S, alt]),
     )
 
 
 def _point_function(ca, key: ModelKey):
-    """``(q (m), slot plane, tangent plane, ramp weights, common) -> (f, df/dq, d2f/dq2, agl, d2agl/dq2)``:
+    """``(q (m), slot planes, tangent planes, ramp weights, common) -> (f, df/dq, d2f/dq2, agl, d2agl/dq2)``:
     the integrand of a segment's cost at one sample and its height above ground (3D; 0 in 2D)."""
-    dim = key.dim
-    q, pl, rp, rw = ca.SX.sym("q", dim), ca.SX.sym("pl", dim + 1), ca.SX.sym("rp", dim + 1), ca.SX.sym("rw", 2)
+    dim, K = key.dim, key.slots
+    q, rw = ca.SX.sym("q", dim), ca.SX.sym("rw", 2 * K)
+    pl, rp = ca.SX.sym("pl", K * (dim + 1)), ca.SX.sym("rp", K * (dim + 1))
     n_thr = key.threats * (dim + 2)
-    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 6)
+    common = ca.SX.sym("common", 11 + n_thr + 4 * key.hills + 7)
     S, c_alt, c_thr, c_obs, c_nf, margin, influence, cruise = (common[j] for j in (0, *range(2, 9)))
     threats = common[11 : 11 + n_thr]
     tprm = ca.vertcat(common[9], common[11 + n_thr : 11 + n_thr + 4 * key.hills])
-    fence = common[11 + n_thr + 4 * key.hills :]
-    # The nearest piece's ramp. In 3D on the larger of two lower bounds of the clearance: the slot's
-    # plane (through the segment's nearest point) and the plane tangent at this sample's own nearest
-    # point; with the slot's alone, samples far from that point were overcharged, and the NLP paid
-    # turns and climbs for clearance (paper_3d refined above its plan's cost, 2 of 10 random 3D
-    # worlds fell back). In 2D the tangent planes changed no outcome on the random suite and cost
-    # ~0.1 s a round, so the slot's plane stands alone there.
-    c = ca.dot(pl[:dim], q) - pl[dim] + margin
-    if dim == 3:
-        c = ca.fmax(c, ca.dot(rp[:dim], q) - rp[dim])
-    r = softplus(ca, 1.0 - c / influence)
-    f = c_obs * _smax(rw[0] * r, _fence(ca, q, fence)) + c_nf * rw[1] * r
+    fence, radius = common[11 + n_thr + 4 * key.hills : -1], common[-1]
+    # Each group's ramp is the (smooth) largest of its slots' ramps, as CostModel's ramp is that of the
+    # nearest shape of the group: with slot 0's ramp alone, a no-fly zone beside an obstacle (or a second
+    # obstacle across a gap) cost nothing in the NLP, and its rounds were judged on a cost they could
+    # not see (shapes_2d: no-fly term 8e-10 in the model, 0.0016 true). In 3D a slot's clearance is the
+    # larger of two lower bounds: its plane (through the segment's nearest point) and the plane tangent
+    # at this sample's own nearest point; with the slot's alone, samples far from that point were
+    # overcharged, and the NLP paid turns and climbs for clearance (paper_3d refined above its plan's
+    # cost). In 2D the tangent planes changed no outcome on the random suite and cost ~0.1 s a round.
+    clear = []  # the clearances (m) the ramps read: slots, then the ground (terrain), then the two walls
+    for k in range(K):
+        o = k * (dim + 1)
+        c = ca.dot(pl[o : o + dim], q) - pl[o + dim] + margin
+        if dim == 3:
+            c = ca.fmax(c, ca.dot(rp[o : o + dim], q) - rp[o + dim])
+        clear.append(c)
+    ground = None
+    if dim == 3 and (key.grid is not None or key.hills > 0):
+        # CostModel counts the ground as an obstacle (its clearance: the vertical gap scaled by the slope),
+        # so the obstacle ramp sees it too; without it the NLP flew lower over hills than the cost it is
+        # judged by allows.
+        ground = terrain_function(ca, key)(q[:2], tprm)
+        clear.append((q[2] - ground) / ca.sqrt(1 + ca.sumsqr(ca.gradient(ground, q))) - radius)
+    for j in range(2):  # the nearer x wall and the nearer y wall (the absolute value smoothed)
+        clear.append(fence[2 + j] - ca.sqrt((q[j] - fence[j]) ** 2 + (1e-6 * fence[2 + j]) ** 2))
+    # The ramps are a function of these few clearances, differentiated in them in closed form
+    # (ramps.ramp_cost) and mapped to q by the chain rule: the slots' clearances are affine in q.
+    C = ca.vertcat(*clear)
+    cv = ca.SX.sym("c", C.numel())
+    ramps = ca.Function("ramps", [cv, rw, common],
+                        list(ramp_cost(ca, cv, rw, K, ground is not None, c_obs, c_nf, influence, fence)), {"cse": True})
+    Rq, gq, Hq = ramps(C, rw, common)
+    J = ca.jacobian(C, q)
+    H_ramps = J.T @ Hq @ J
+    for i in range(K, C.numel()):  # the ground and the walls are curved in q; the slots' planes are not
+        H_ramps = H_ramps + gq[i] * ca.hessian(C[i], q)[0]
+    f = 0
     for k in range(key.threats):
         c = threats[k * (dim + 2) : k * (dim + 2) + dim]
         R, inten = threats[k * (dim + 2) + dim], threats[k * (dim + 2) + dim + 1]
@@ -158,22 +181,8 @@ def _point_function(ca, key: ModelKey):
         f = f + c_thr * inten * softplus(ca, R / d - 1.0)
     agl = ca.SX(0)
     if dim == 3:
-        agl = q[2] - terrain_function(ca, key)(q[:2], tprm)
+        agl = q[2] - (ground if ground is not None else terrain_function(ca, key)(q[:2], tprm))
         f = f + c_alt * ca.sqrt((agl - cruise) ** 2 + (1e-3 * S) ** 2)
     H, g = ca.hessian(f, q)
+    f, g, H = f + Rq, g + J.T @ gq, H + H_ramps
     return ca.Function("point_cost", [q, pl, rp, rw, common], [f, g, H, agl, ca.hessian(agl, q)[0]])
-
-
-def _smax(a, b):
-    """Smooth max of two ramps (>= 0): exact where either is 0, between max(a, b) and max + min / 2."""
-    return a + b - a * b / (a + b + 1.0 / _BETA)
-
-
-def _fence(ca, q, fence):
-    """The boundary fence at ``q`` (m): the smooth max of the ramps of the nearer x wall and the nearer y
-    wall (clearance ``half-width - |q - centre|``, the absolute value smoothed); 0 when off."""
-    ramps = []
-    for j in range(2):
-        c = fence[2 + j] - ca.sqrt((q[j] - fence[j]) ** 2 + (1e-6 * fence[2 + j]) ** 2)
-        ramps.append(softplus(ca, 1.0 - c / fence[4]))
-    return fence[5] * _smax(ramps[0], ramps[1])

@@ -113,6 +113,7 @@ class Setup:
         p[lay["attack_cos"]] = math.cos(math.radians(s.goal.attack_tolerance_deg)) if s.goal.attack_course_deg is not None else -2.0
         p[lay["margin"]], p[lay["influence"]] = self.margin, cost.influence
         p[lay["fence"]] = self.fence()
+        p[lay["radius"]] = s.vehicle.radius
         th = np.zeros((key.threats, dim + 2))
         th[:, :dim] = self.origin
         th[:, dim] = 1.0
@@ -133,7 +134,7 @@ class Setup:
         p[lay["hills"]] = hills.ravel()
         p[lay["ends"]] = self.scaled(np.vstack([s.start_point, s.goal_point]))
         p[lay["planes"]] = self.empty_planes(model).ravel()
-        p[lay["ramp_planes"]] = np.repeat(self.empty_planes(model)[:, :1, :], self.key.samples + 2, axis=1).ravel()
+        p[lay["ramp_planes"]] = np.repeat(self.empty_planes(model)[:, None], self.key.samples + 2, axis=1).ravel()
         return p
 
     def set_ground(self, model: RefineNLP, p: np.ndarray, path: np.ndarray, lbx: np.ndarray,
@@ -222,28 +223,29 @@ class Setup:
         Where the linearisation path itself is closer than ``r + margin`` to a piece (a lattice edge
         along a face), the offset is half its own clearance beyond ``r`` (at least 1% of the margin, which
         IPOPT's tolerance and FCL's contact test both resolve): the path stays a (nearly) feasible
-        start, and every solution is still collision-free. A shape split into several convex pieces
-        shares one ramp among them (each piece weighs 1 / pieces in the slot), so splitting a shape does
-        not multiply its cost.
+        start, and every solution is still collision-free. Each slot's ramp weighs 1 in its piece's group
+        (obstacles or no-fly) and 0 in the other; the model takes each group's largest ramp, so a shape
+        split into several convex pieces costs what the whole shape costs.
         """
         lay = model.parameters.slices
         r = self.scenario.vehicle.radius
         out = self.empty_planes(model)
         weights = np.zeros((self.n - 1, self.key.slots, 2))
         for i, js in enumerate(chosen):
-            shapes = [(corridor.pieces[j].group, corridor.pieces[j].index) for j in js]
             for k, j in enumerate(js):
                 out[i, k, :-1] = planes[i, k, :-1]
                 out[i, k, -1] = planes[i, k, -1] + r + min(self.margin, max(0.5 * (clearance[i, k] - r), 0.01 * self.margin))
-                weights[i, k, 0 if corridor.pieces[j].group == "obstacles" else 1] = 1.0 / shapes.count(shapes[k])
+                weights[i, k, 0 if corridor.pieces[j].group == "obstacles" else 1] = 1.0
         p[lay["planes"]] = out.ravel()
         p[lay["ramp_weights"]] = weights.ravel()
-        if self.scenario.dim == 3:  # the 2D model reads the slot's plane only (see segment_functions)
-            has = np.array([bool(js) for js in chosen])
-            ramp = corridor.ramp_planes(path, planes, chosen, self.key.samples)
-            ramp[has, :, -1] += r  # the ramp reads the clearance beyond the vehicle radius
-            ramp[~has] = self.empty_planes(model)[~has, :1, :]
-            p[lay["ramp_planes"]] = ramp.ravel()
+        if self.scenario.dim == 3:  # the 2D model reads the slots' planes only (see segment_functions)
+            used = np.zeros((self.n - 1, self.key.slots), bool)
+            for i, js in enumerate(chosen):
+                used[i, : len(js)] = True
+            ramp = corridor.ramp_planes(path, planes, chosen, self.key.samples)  # (N-1, samples + 2, slots, dim+1)
+            ramp[..., -1] += np.where(used[:, None, :], r, 0.0)  # the ramp reads the clearance beyond the radius
+            empty = np.broadcast_to(self.empty_planes(model)[:, None], ramp.shape)
+            p[lay["ramp_planes"]] = np.where(used[:, None, :, None], ramp, empty).ravel()
 
     def bounds(self, model: RefineNLP) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``lbx, ubx, lbg, ubg`` for this scenario (variables scaled, rows in the model's units)."""
