@@ -171,20 +171,10 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
             reason = rounds.failed(out, rnd, sol, cand, best)
             break
         breakdown = setup.cost.evaluate(cand)
-        if (setup.scenario.dim == 3 and best is not None and sol.return_status == "Solved_To_Acceptable_Level"
-                and breakdown.penalty == 0 and breakdown.objective > best[0] * (1 + REGRESSED)
-                and time.perf_counter() < deadline):
-            # A warm round that stopped at IPOPT's acceptable level above the round it started from had
-            # stopped a few iterations in, on its way back from re-centring (random 3D world 0: 0.0596
-            # after 9 iterations from 0.0564; to tolerance 0.0543, and 0.0302 four rounds on). It is solved
-            # again to tolerance, and so is every later round. In 2D the same rule bought 0.2% of cost on
-            # the random suite for 49% more iterations, so 2D keeps the early stop.
+        if _regressed(setup, sol, breakdown, best, deadline):
             polish_warm = True
-            alt, alt_path = rounds.solve(out, rnd, path, x, lam, deadline, polish=True)
-            scored = setup.cost.evaluate(alt_path) if alt.success else None
-            if scored is not None and scored.objective < breakdown.objective:
-                sol, cand, breakdown = alt, alt_path, scored
-        if best is None and breakdown.objective >= start_cost and breakdown.penalty == 0:
+            sol, cand, breakdown = _polished(rounds, out, rnd, path, x, lam, sol, cand, breakdown, deadline)
+        elif best is None and breakdown.objective >= start_cost and breakdown.penalty == 0:
             sol, cand, breakdown = _trust_retries(rounds, out, rnd, path, x, sol, cand, breakdown, start_cost, deadline)
         objective = breakdown.objective
         entered = breakdown.violations["collision"] > 0 or breakdown.violations["no_fly"] > 0
@@ -222,13 +212,42 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         # the pieces pinned where a solution entered them.
         path, best, lam = np.asarray(start_path, float), None, (None, None, None)
         x = setup.to_x(path)
-    if out.verified:
-        retried = f"; a first round re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
-        out.message = (f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations "
-                       f"({reason}{retried})")
-    else:
-        out.message = reason
+    out.message = _message(out, reason)
     return out
+
+
+def _message(out: LoopOutcome, reason: str) -> str:
+    """The loop's one-line account: rounds, iterations and why it stopped, or why it is not usable."""
+    if not out.verified:
+        return reason
+    retried = f"; a first round re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
+    return f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason}{retried})"
+
+
+def _regressed(setup: Setup, sol, breakdown, best, deadline: float) -> bool:
+    """Whether a warm 3D round stopped at IPOPT's acceptable level with a clear path above the best round
+    (see :func:`_polished`)."""
+    return (setup.scenario.dim == 3 and best is not None and breakdown.penalty == 0
+            and breakdown.objective > best[0] * (1 + REGRESSED)
+            and sol.return_status == "Solved_To_Acceptable_Level" and time.perf_counter() < deadline)
+
+
+def _polished(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, sol, cand,
+              breakdown, deadline: float):
+    """A warm round solved again from the same start to IPOPT's tolerance; the better of the two.
+
+    A warm round that stopped at IPOPT's acceptable level above the best round had stopped a few
+    iterations in, on its way back from re-centring (random 3D world 0: 0.0596 after 9 iterations from
+    0.0564; to tolerance 0.0543, and 0.0302 four rounds on); the loop then solves every later round to
+    tolerance too. In 2D the same rule bought 0.2% of cost on the random suite for 49% more iterations,
+    so 2D keeps the early stop.
+    """
+    alt, alt_path = rounds.solve(out, rnd, path, x, lam, deadline, polish=True)
+    if alt.success:
+        scored = rounds.setup.cost.evaluate(alt_path)
+        if scored.objective < breakdown.objective:
+            return alt, alt_path, scored
+    return sol, cand, breakdown
 
 
 def _trust_retries(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, sol, cand, breakdown,
