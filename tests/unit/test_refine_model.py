@@ -103,3 +103,38 @@ def test_the_obstacle_ramp_sees_the_ground_as_the_cost_model_does_3d():
     model, true = _model_and_true_cost(scenario, path, Weights(**{**_ONLY, "obstacle": 1.0}))
     assert true > 0.3
     assert true * 0.99 <= model <= true * 1.05
+
+
+def _random_world_2d(rng):
+    """Circles and boxes as obstacles, boxes as no-fly zones, in a 40 x 20 m map crossed at y = 10."""
+    from skyroute.io import scenario_from_dict
+
+    obstacles, no_fly = [], []
+    for _ in range(rng.integers(4, 11)):
+        x, y = rng.uniform(4, 36), rng.uniform(7, 13)
+        if abs(y - 10) < 1.5:  # clear of the straight path, within the ramps' 2 m of it
+            y = 10 + np.sign(y - 10 + 1e-9) * rng.uniform(1.5, 2.5)
+        if rng.random() < 0.5:
+            obstacles.append({"type": "circle", "center": [x, y], "radius": float(rng.uniform(0.4, 1.2))})
+        else:
+            w, h = rng.uniform(0.5, 3), rng.uniform(0.5, 1.2)
+            (no_fly if rng.random() < 0.5 else obstacles).append(
+                {"type": "box", "min": [x, y - h / 2], "max": [x + w, y + h / 2]})
+    return scenario_from_dict({
+        "bounds": {"min": [0, 0], "max": [40, 20]}, "start": {"position": [1, 10]}, "goal": {"position": [39, 10]},
+        "vehicle": {"radius": 0.0, "max_turn_deg": 60}, "obstacles": obstacles, "no_fly": no_fly})
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_ramps_are_never_under_charged_at_the_linearisation_path(seed):
+    """Over random worlds (a straight path past circles, boxes and no-fly boxes, some of them closer than
+    others to it), the model's obstacle and no-fly charge at the path its planes were taken at is at
+    least CostModel's, and within the smooth max's and the planes' overcharge of it."""
+    from skyroute import Weights
+
+    scenario = _random_world_2d(np.random.default_rng(seed))
+    path = np.c_[np.linspace(1, 39, 20), np.full(20, 10.0)]
+    for term in ("obstacle", "no_fly"):
+        model, true = _model_and_true_cost(scenario, path, Weights(**{**_ONLY, term: 1.0}))
+        assert model >= true * 0.99 - 1e-4, term
+        assert model <= true * 1.3 + 0.02, term
