@@ -226,8 +226,9 @@ def _message(out: LoopOutcome, reason: str) -> str:
 
 def _regressed(setup: Setup, sol, breakdown, best, deadline: float) -> bool:
     """Whether a warm 3D round stopped at IPOPT's acceptable level with a clear path above the best round
-    (see :func:`_polished`)."""
-    return (setup.scenario.dim == 3 and best is not None and breakdown.penalty == 0
+    (see :func:`_polished`). Not over a heightmap: its bilinear cells put kinks in the ground's ramp, and
+    run to tolerance the geodetic example's rounds took 100-300 iterations each, into the time limit."""
+    return (setup.scenario.dim == 3 and setup.key.grid is None and best is not None and breakdown.penalty == 0
             and breakdown.objective > best[0] * (1 + REGRESSED)
             and sol.return_status == "Solved_To_Acceptable_Level" and time.perf_counter() < deadline)
 
