@@ -5,7 +5,7 @@ slot, the ground's (over terrain) and the two nearer side walls'. Each clearance
 ``softplus(1 - c / L)``; each group (obstacles with the ground, no-fly zones) takes the smooth maximum of
 its ramps, as CostModel charges the nearest shape of a group; the obstacle group and the walls combine by
 :func:`_smax`. CasADi's AD of this composition took 807 instructions for its value, gradient and Hessian
-in 2D; written out by the chain rule it takes a fraction of that (see :func:`ramp_cost`).
+in 2D (three slots and two walls); written out by the chain rule (:func:`ramp_cost`) it takes 508.
 """
 
 from __future__ import annotations

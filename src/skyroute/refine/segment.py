@@ -167,7 +167,7 @@ def _point_function(ca, key: ModelKey):
     cv = ca.SX.sym("c", C.numel())
     ramps = ca.Function("ramps", [cv, rw, common],
                         list(ramp_cost(ca, cv, rw, K, ground is not None, c_obs, c_nf, influence, fence)),
-                        {"cse": True})  # merges the chain rule's repeated products: 15% fewer instructions
+                        {"cse": True})  # merges the chain rule's repeated products: 14% fewer instructions
     Rq, gq, Hq = ramps(C, rw, common)
     J = ca.jacobian(C, q)
     H_ramps = J.T @ Hq @ J
