@@ -379,3 +379,18 @@ def test_a_first_round_above_its_start_is_solved_again_in_a_trust_box(seed):
     assert traj.verification.ok
     assert rep.cost_after.objective < plan.cost.objective - 1e-3
     assert "trust box" in rep.message
+
+
+def test_a_warm_round_that_stopped_early_above_the_best_is_solved_to_tolerance():
+    """Random 3D world 0: round 2 stopped at IPOPT's acceptable level 6% above round 1 (0.0596 against
+    0.0564) and the loop ended there at 0.056; solved again to IPOPT's tolerance, the rounds go on to
+    0.030, and the message says so."""
+    from benchmarks.worlds import random_world_3d
+
+    plan = skyroute.plan(random_world_3d(0), "lattice", seed=0)
+    traj = skyroute.refine(plan)
+    rep = traj.report
+    assert rep.status is RefineStatus.SUCCESS, rep.message
+    assert traj.verification.ok
+    assert rep.cost_after.objective < 0.035
+    assert "solved again to IPOPT's tolerance" in rep.message

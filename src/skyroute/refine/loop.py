@@ -54,6 +54,8 @@ class LoopOutcome:
     n_variables: int = 0
     pinned: int = 0  # (segment, piece) pairs pinned after a solution entered a piece outside its slots
     retries: int = 0  # first-round solves repeated inside a trust box (see _trust_retries)
+    polished: int = 0  # warm rounds solved again to IPOPT's tolerance after an early stop (see _polished)
+    repinned: int = 0  # rounds solved again with a piece they entered pinned to its segment
     planes: int = 0  # active separating planes in the last round
     stats: dict = field(default_factory=dict)
     history: list = field(default_factory=list)
@@ -188,7 +190,7 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
             # instead left worlds two rounds short of their optimum (random 2D world 56: 0.22 against 0.19).
             pinned = rounds.pin(cand, verify(setup.scenario, cand, world, tolerances))
             if pinned:
-                out.pinned += pinned
+                out.pinned, out.repinned = out.pinned + pinned, out.repinned + 1
                 continue
         improved = best is None or objective < best[0] - CONVERGED * abs(best[0])
         if best is None or objective < best[0]:
@@ -220,8 +222,13 @@ def _message(out: LoopOutcome, reason: str) -> str:
     """The loop's one-line account: rounds, iterations and why it stopped, or why it is not usable."""
     if not out.verified:
         return reason
-    retried = f"; a first round re-solved {out.retries} time(s) in a smaller trust box" if out.retries else ""
-    return f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason}{retried})"
+    notes = [f"a first round re-solved {out.retries} time(s) in a smaller trust box"] if out.retries else []
+    if out.polished:
+        notes.append(f"{out.polished} round(s) solved again to IPOPT's tolerance after an early stop above the best")
+    if out.repinned:
+        notes.append(f"{out.repinned} round(s) solved again with an entered piece pinned")
+    notes = "".join(f"; {n}" for n in notes)
+    return f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason}{notes})"
 
 
 def _regressed(setup: Setup, sol, breakdown, best, deadline: float) -> bool:
@@ -244,6 +251,7 @@ def _polished(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: 
     so 2D keeps the early stop.
     """
     alt, alt_path = rounds.solve(out, rnd, path, x, lam, deadline, polish=True)
+    out.polished += 1
     if alt.success:
         scored = rounds.setup.cost.evaluate(alt_path)
         if scored.objective < breakdown.objective:
