@@ -26,11 +26,11 @@ from ..core.collision import CollisionWorld
 from .corridor import Corridor
 from .model import model_for
 from .setup import CONVERGED, TRUST_RETRIES, Setup
+from .verify import Tolerances, Verification, verify
 
 REGRESSED = 5e-3
 """A round whose weighted cost rose by more than this fraction over the best round's has regressed (a
 converged round moves by less than :data:`~.setup.CONVERGED` either way)."""
-from .verify import Tolerances, Verification, verify
 
 
 @dataclass

@@ -239,9 +239,7 @@ class Setup:
         p[lay["planes"]] = out.ravel()
         p[lay["ramp_weights"]] = weights.ravel()
         if self.scenario.dim == 3:  # the 2D model reads the slots' planes only (see segment_functions)
-            used = np.zeros((self.n - 1, self.key.slots), bool)
-            for i, js in enumerate(chosen):
-                used[i, : len(js)] = True
+            used = np.arange(self.key.slots) < np.array([len(js) for js in chosen])[:, None]  # (N-1, slots)
             ramp = corridor.ramp_planes(path, planes, chosen, self.key.samples)  # (N-1, samples + 2, slots, dim+1)
             ramp[..., -1] += np.where(used[:, None, :], r, 0.0)  # the ramp reads the clearance beyond the radius
             empty = np.broadcast_to(self.empty_planes(model)[:, None], ramp.shape)
