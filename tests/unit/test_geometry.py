@@ -266,6 +266,32 @@ def test_union_sdf_cap_over_many_shapes_is_exact_below_the_cap_and_a_lower_bound
     assert np.all(capped[~below] >= cap - 1e-12) and np.all(capped[~below] <= exact[~below] + 1e-12)
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_union_sdf_skips_costly_shapes_only_where_their_box_proves_them_farther(tmp_path, seed):
+    """Meshes, prisms, cones and ellipsoids are evaluated only where their bounding box could be nearer
+    than the cheap shapes (or than ``start``); the result is still exactly the minimum of every SDF,
+    overlapping interiors included, and with a cap exact below it."""
+    rng = np.random.default_rng(seed)
+    v, t = icosphere(2)
+    write_obj(tmp_path / "ball.obj", v, t)
+    mesh = world([{"type": "mesh", "file": "ball.obj", "scale": 6.0, "offset": [30, 30, 20]}], [0, 0, 0],
+                 [60, 60, 40], base_dir=tmp_path).scenario.obstacles[0]
+    shapes = [mesh, Sphere(center=(28, 30, 20), radius=4.0),  # overlaps the mesh's interior
+              Box(min=(5, 5, 0), max=(12, 15, 10)), Cone(base=(45, 10, 0), radius=6, height=15),
+              Ellipsoid(center=(10, 45, 20), radii=(3, 5, 7)),
+              Prism(vertices=[(40, 40), (50, 40), (50, 50), (45, 44), (40, 50)], z_min=0, z_max=30)]
+    pts = np.vstack([rng.uniform(0, 60, (1500, 3)) * (1, 1, 40 / 60), 30 + rng.uniform(-7, 7, (300, 3)) * (1, 1, 1)])
+    pts[-300:, 2] = 20 + (pts[-300:, 2] - 30)
+    each = np.array([s.sdf(pts) for s in shapes])
+    exact = each.min(axis=0)
+    assert np.array_equal(union_sdf(shapes, pts), exact)
+    ground = pts[:, 2] - rng.uniform(0, 5)  # a flat floor as the start, as the terrain is
+    assert np.array_equal(union_sdf(shapes, pts, start=ground), np.minimum(exact, ground))
+    capped = union_sdf(shapes, pts, cap=3.0)
+    assert np.array_equal(capped[exact < 3.0], exact[exact < 3.0])
+    assert np.all(capped[exact >= 3.0] >= 3.0 - 1e-12) and np.all(capped <= exact + 1e-12)
+
+
 # ---------------------------------------------------------------------------------------------
 # FCL against the analytic distances.
 

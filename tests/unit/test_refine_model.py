@@ -74,8 +74,8 @@ def test_the_ramps_at_the_linearisation_path_are_what_the_cost_model_charges_2d(
     """A path between a U-shaped prism (split into convex pieces) and a no-fly box, each 1 m away: the
     model charged the U's ramp at half (each piece weighed 1 / pieces) and the no-fly zone not at all
     (only slot 0's ramp was read)."""
-    from skyroute.io import scenario_from_dict
     from skyroute import Weights
+    from skyroute.io import scenario_from_dict
 
     scenario = scenario_from_dict({
         "bounds": {"min": [0, 0], "max": [40, 20]}, "start": {"position": [1, 10]}, "goal": {"position": [39, 10]},
@@ -91,8 +91,8 @@ def test_the_ramps_at_the_linearisation_path_are_what_the_cost_model_charges_2d(
 
 def test_the_obstacle_ramp_sees_the_ground_as_the_cost_model_does_3d():
     """CostModel's obstacle clearance includes the terrain; the model's ramp did not (0.02 against 0.42)."""
-    from skyroute.io import scenario_from_dict
     from skyroute import Weights
+    from skyroute.io import scenario_from_dict
 
     scenario = scenario_from_dict({
         "bounds": {"min": [0, 0, 0], "max": [3000, 2000, 1000]}, "start": {"position": [100, 1000, 150]},

@@ -120,7 +120,7 @@ class CollisionWorld:
 
     def _lift(self, p: np.ndarray) -> np.ndarray:
         p = np.asarray(p, float)
-        return np.r_[p, 0.0] if p.shape[-1] == 2 else p
+        return np.array((p[0], p[1], 0.0)) if p.shape[-1] == 2 else p  # np.r_ costs 15 us a call
 
     def distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """FCL signed distance (m) from each point to the nearest shape, the nearest surface point and its index.
@@ -244,29 +244,42 @@ class CollisionWorld:
         return segment_clearance(self.scenario.terrain, a3, b3, r) >= -self.touch_tolerance
 
     def _moved_off(self, a: np.ndarray, b: np.ndarray, r: float) -> fcl.CollisionObject | None:
-        """The capsule a-b, shortened by ``touch_tolerance`` at both ends and moved that far along the
-        outward normal at its most critical sample; None when the segment plainly enters a shape.
+        """:meth:`_moved_off_many` for one segment."""
+        return self._moved_off_many(np.atleast_2d(a), np.atleast_2d(b), r)[0]
+
+    def _moved_off_many(self, a: np.ndarray, b: np.ndarray, r: float) -> list[fcl.CollisionObject | None]:
+        """Each capsule a[k]-b[k], shortened by ``touch_tolerance`` at both ends and moved that far along
+        the outward normal at its most critical sample; None where the segment plainly enters a shape.
 
         If the original only touches surfaces (a waypoint on a face, a segment sliding along one), the
-        copy is clear; if it enters anything by more than twice the tolerance, so does the copy.
+        copy is clear; if it enters anything by more than twice the tolerance, so does the copy. The
+        SDF and its gradient are evaluated for all segments at once: the lattice sends thousands of
+        face-sliding edges here, and one call per edge cost 1.5 ms each.
         """
         a, b = np.asarray(a, float), np.asarray(b, float)
+        if len(a) == 0:
+            return []
         tol = self.touch_tolerance
         t = np.linspace(0.0, 1.0, 33)
-        pts = a + t[:, None] * (b - a)
+        pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
         groups = [self.scenario.obstacles] + ([self.scenario.no_fly] if self.include_no_fly else [])
         shapes = [s for g in groups for s in g]
-        c = union_sdf(shapes, pts) - r
-        k = int(np.argmin(c))
-        if c[k] < -10.0 * tol - self.tessellation_error:
-            return None
-        n = sdf_gradient(shapes, pts[k : k + 1])[0]
-        if not np.any(n):
-            return None
-        axis = b - a
-        length = float(np.linalg.norm(axis))
-        shrink = axis / length * min(tol, 0.25 * length) if length > 0 else 0.0 * axis
-        return self._capsule(a + tol * n + shrink, b + tol * n - shrink, r)
+        c = (union_sdf(shapes, pts.reshape(-1, a.shape[1])) - r).reshape(len(a), len(t))
+        k = np.argmin(c, axis=1)
+        rows = np.arange(len(a))
+        entered = c[rows, k] < -10.0 * tol - self.tessellation_error
+        normals = sdf_gradient(shapes, pts[rows, k])
+        out: list[fcl.CollisionObject | None] = []
+        for j in range(len(a)):
+            n = normals[j]
+            if entered[j] or not np.any(n):
+                out.append(None)
+                continue
+            axis = b[j] - a[j]
+            length = float(np.linalg.norm(axis))
+            shrink = axis / length * min(tol, 0.25 * length) if length > 0 else 0.0 * axis
+            out.append(self._capsule(a[j] + tol * n + shrink, b[j] + tol * n - shrink, r))
+        return out
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray, radius: float | None = None) -> np.ndarray:
         """Boolean (n,): whether each swept segment a[k]-b[k] is clear. Continuous (capsule) checks, not sampling.
@@ -290,11 +303,12 @@ class CollisionWorld:
             self._manager.collide(cap, data, fcl.defaultCollisionCallback)
             return not data.result.is_collision
 
-        for k in np.flatnonzero(out):
+        todo = np.flatnonzero(out)
+        for k in todo:
             out[k] = clear(self._capsule(a[k], b[k], r))
-            if not out[k]:  # in contact: touching is allowed, entering is not
-                moved = self._moved_off(a[k], b[k], r)
-                out[k] = moved is not None and clear(moved)
+        contact = todo[~out[todo]]  # in contact: touching is allowed, entering is not
+        for k, moved in zip(contact, self._moved_off_many(a[contact], b[contact], r), strict=True):
+            out[k] = moved is not None and clear(moved)
         # A capsule that meets no triangle of a mesh is either wholly outside it or wholly inside.
         if out.any() and self._meshes:
             ids = np.flatnonzero(out)

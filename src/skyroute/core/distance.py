@@ -183,41 +183,31 @@ def polygon_self_intersects(v: np.ndarray) -> bool:
     return False
 
 
-def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, INF)) -> np.ndarray:
-    """Signed distance to the union of ``shapes`` (``+inf`` when there are none).
+def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, INF), start: np.ndarray | None = None) -> np.ndarray:
+    """Signed distance to the union of ``shapes`` (``+inf`` when there are none), or its minimum with
+    ``start`` (n,) (another union's distances, e.g. the ground's).
 
     With ``cap``, values are exact below ``cap`` and only known to be >= ``cap`` above it: points
     farther than ``cap`` from a shape's bounding box skip its exact distance, which is what makes
-    sampling long paths cheap in sparse worlds.
+    sampling long paths cheap in sparse worlds. Without it the result is exact; costly shapes (meshes,
+    prisms) still skip the points whose distance to their bounding box, a lower bound on their own,
+    is beyond the nearest distance the cheap shapes already gave.
     """
     p = np.asarray(points, dtype=float)
-    out = np.full(len(p), INF)
+    out = np.full(len(p), INF) if start is None else np.array(start, dtype=float).reshape(len(p))
     dim = p.shape[1] if p.ndim == 2 else len(p)
     if cap is not None and p.ndim == 2 and len(shapes) >= _SWEEP_MIN_SHAPES and len(p) >= _SWEEP_MIN_POINTS:
         return _union_sdf_sweep(shapes, p, cap, zlim, out)
     batches: dict[type, list] = {}
+    costly = []
     for s in shapes:
-        if cap is None or s._cheap:
+        if s._cheap or p.ndim != 2:
             if p.ndim == 2 and hasattr(s, "batch_sdf"):
                 batches.setdefault(type(s), []).append(s)
             else:
                 out = np.minimum(out, s.sdf(p))
-            continue
-        lo, hi = s.aabb(dim, zlim)
-        gap2 = np.zeros(len(p))
-        for k in range(dim):
-            g = np.maximum(0.0, np.maximum(lo[k] - p[:, k], p[:, k] - hi[k]))
-            gap2 += g * g
-        gap = np.sqrt(gap2)
-        near = gap < cap
-        if near.all():
-            out = np.minimum(out, s.sdf(p))
-        elif near.any():
-            d = np.maximum(gap, cap)
-            d[near] = s.sdf(p[near])
-            out = np.minimum(out, d)
         else:
-            out = np.minimum(out, np.maximum(gap, cap))
+            costly.append(s)
     for kind, group in batches.items():
         if len(group) == 1:
             out = np.minimum(out, group[0].sdf(p))
@@ -226,6 +216,23 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
         step = max(1, _BATCH_ELEMENTS // len(group))
         for i in range(0, len(p), step):
             out[i : i + step] = np.minimum(out[i : i + step], kind.batch_sdf(group, p[i : i + step]))
+    for s in costly:
+        lo, hi = s.aabb(dim, zlim)
+        gap2 = np.zeros(len(p))
+        for k in range(dim):
+            g = np.maximum(0.0, np.maximum(lo[k] - p[:, k], p[:, k] - hi[k]))
+            gap2 += g * g
+        gap = np.sqrt(gap2)
+        # Exact where it matters: inside the box (the shape may be deeper than another), or nearer than
+        # both the current minimum and the cap. Elsewhere the box distance bounds the shape's.
+        need = (gap == 0.0) | (gap < (out if cap is None else np.minimum(out, cap)))
+        if need.all():
+            out = np.minimum(out, s.sdf(p))
+            continue
+        if cap is not None:
+            out = np.minimum(out, np.where(need, INF, np.maximum(gap, cap)))
+        if need.any():
+            out[need] = np.minimum(out[need], s.sdf(p[need]))
     return out
 
 

@@ -8,6 +8,8 @@ base (python-fcl 0.7).
 
 from __future__ import annotations
 
+import math
+
 import fcl
 import numpy as np
 
@@ -169,15 +171,21 @@ def terrain_mesh(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
 
 def capsule_object(a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:
     """FCL capsule of ``radius`` (m) along segment a-b (2D points are lifted to z = 0): its swept volume."""
-    a, b = (np.r_[np.asarray(v, float), 0.0] if len(v) == 2 else np.asarray(v, float) for v in (a, b))
+    a, b = (np.array((v[0], v[1], 0.0), float) if len(v) == 2 else np.asarray(v, float) for v in (a, b))
     axis = b - a
     length = float(np.linalg.norm(axis))
     if length < 1e-12:
         return fcl.CollisionObject(fcl.Sphere(max(radius, 0.0)), fcl.Transform(a))
-    z = axis / length
-    # Rotation taking +z (FCL's capsule axis) onto the segment direction.
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    rot = np.column_stack([x, np.cross(z, x), z])
+    zx, zy, zz = axis / length
+    # Rotation taking +z (FCL's capsule axis) onto the segment direction: x = helper x z with helper e_x
+    # or e_y, y = z x x. Written out, because np.cross costs 0.1 ms a call and the lattice makes thousands.
+    if abs(zx) < 0.9:
+        xx, xy, xz = 0.0, -zz, zy
+    else:
+        xx, xy, xz = zz, 0.0, -zx
+    nx = math.sqrt(xx * xx + xy * xy + xz * xz)
+    xx, xy, xz = xx / nx, xy / nx, xz / nx
+    rot = np.array([[xx, zy * xz - zz * xy, zx],
+                    [xy, zz * xx - zx * xz, zy],
+                    [xz, zx * xy - zy * xx, zz]])
     return fcl.CollisionObject(fcl.Capsule(radius, length), fcl.Transform(rot, 0.5 * (a + b)))

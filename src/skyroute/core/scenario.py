@@ -305,10 +305,9 @@ class Scenario(_Model):
 
     def obstacle_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
         """Signed distance (m) to the nearest obstacle (terrain included), (n,); exact below ``cap``."""
-        d = union_sdf(self.obstacles, points, cap, self.zlim)
-        if self.terrain is not None:
-            d = np.minimum(d, self.terrain.sdf(points))
-        return d
+        # The ground first: costly shapes then skip the points it is already nearer than.
+        ground = None if self.terrain is None else self.terrain.sdf(points)
+        return union_sdf(self.obstacles, points, cap, self.zlim, start=ground)
 
     def no_fly_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
         """Signed distance (m) to the nearest no-fly zone, (n,); exact below ``cap``."""

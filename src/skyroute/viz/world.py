@@ -260,7 +260,7 @@ class _Placer:
         from matplotlib.text import Annotation
 
         self.ax, self.fig = ax, ax.figure
-        self.fig.canvas.draw()
+        self.fig.draw_without_rendering()  # the layout and text extents, without rasterising the map
         self.renderer = self.fig.canvas.get_renderer()
         self.lines = drawn_points(ax) if avoid_lines else np.empty((0, 2))
         self.pad = _line_pad(ax)
@@ -318,24 +318,37 @@ class _Placer:
         fx0, fy0, fx1, fy1 = f
         return max(0.0, fx0 - b.x1, b.x0 - fx1) <= reach and max(0.0, fy0 - b.y1, b.y0 - fy1) <= reach
 
-    def usable(self, b) -> bool:
-        fr = self.frame
-        inside = fr.x0 <= b.x0 and b.x1 <= fr.x1 and fr.y0 <= b.y0 and b.y1 <= fr.y1
-        return inside and not any(b.overlaps(p) for p in self.placed)
-
     def best_offset(self, t, box, steps: int) -> tuple[float, float]:
         """The nearest shift to a usable place clear of lines near the shape (within two, then four tag
         heights); failing that, the usable place covering the fewest drawn points, near ones first."""
         cands = [(0.0, 0.0), *_offsets(box.width, box.height, steps)]
-        ok = [o for o in cands if self.usable(box.translated(*o))]
-        covers = {o: _covers(box.translated(*o), self.lines, self.pad) for o in ok}
+        ok = [cands[k] for k in np.flatnonzero(self._usable_all(box, np.array(cands)))]
+        covers: dict = {}
+
+        def cover(o):  # counted only for the candidates looked at: most tags stop at one of the first few
+            if o not in covers:
+                covers[o] = _covers(box.translated(*o), self.lines, self.pad)
+            return covers[o]
+
         for reach in (2.0, 4.0):
-            hit = next((o for o in ok if not covers[o] and self.near(t, box.translated(*o), reach * box.height)), None)
+            hit = next((o for o in ok if self.near(t, box.translated(*o), reach * box.height) and not cover(o)), None)
             if hit is not None:
                 return hit
         if not ok:
             return (0.0, 0.0)
-        return min(ok, key=lambda o: (covers[o], not self.near(t, box.translated(*o), 2.0 * box.height)))
+        return min(ok, key=lambda o: (cover(o), not self.near(t, box.translated(*o), 2.0 * box.height)))
+
+    def _usable_all(self, box, off: np.ndarray) -> np.ndarray:
+        """Whether ``box`` shifted by each row of ``off`` (px) lies inside the map and overlaps no label
+        placed before (inclusive, as ``Bbox.overlaps``), for all shifts at once."""
+        fr = self.frame
+        x0, x1, y0, y1 = box.x0 + off[:, 0], box.x1 + off[:, 0], box.y0 + off[:, 1], box.y1 + off[:, 1]
+        good = (fr.x0 <= x0) & (x1 <= fr.x1) & (fr.y0 <= y0) & (y1 <= fr.y1)
+        if self.placed:
+            P = np.array([[p.x0, p.y0, p.x1, p.y1] for p in self.placed])
+            hit = ((x0[:, None] <= P[:, 2]) & (P[:, 0] <= x1[:, None]) & (y0[:, None] <= P[:, 3]) & (P[:, 1] <= y1[:, None]))
+            good &= ~hit.any(axis=1)
+        return good
 
     def place(self, t, steps: int) -> int:
         box, moved = self.fit_footprint(t, self.box(t))
