@@ -20,7 +20,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 RESULTS = ROOT / "results"
-SUITES = ("core", "colony", "refine", "local", "online", "studies", "peers", "geo", "fuzz")
+SUITES = ("cli", "core", "colony", "refine", "local", "online", "studies", "peers", "geo", "fuzz")
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 # Tables a suite's README summary shows beside its targets (the rest stay in results/SUITE.md).
 SUMMARY_TABLES = {

@@ -290,6 +290,11 @@ def test_union_sdf_skips_costly_shapes_only_where_their_box_proves_them_farther(
     capped = union_sdf(shapes, pts, cap=3.0)
     assert np.array_equal(capped[exact < 3.0], exact[exact < 3.0])
     assert np.all(capped[exact >= 3.0] >= 3.0 - 1e-12) and np.all(capped <= exact + 1e-12)
+    # Anything with an sdf may sit in the list (the corridor passes the terrain): it has no box to skip by.
+    hills = scenario_from_dict({"name": "h", "bounds": {"min": [0, 0, 0], "max": [60, 60, 40]},
+                                "start": {"position": [1, 1, 30]}, "goal": {"position": [59, 59, 30]},
+                                "terrain": {"hills": [{"center": [30, 30], "height": 15, "sigma": 8}]}}).terrain
+    np.testing.assert_array_equal(union_sdf([hills, *shapes], pts), np.minimum(exact, hills.sdf(pts)))
 
 
 # ---------------------------------------------------------------------------------------------

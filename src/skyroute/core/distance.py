@@ -201,7 +201,8 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
     batches: dict[type, list] = {}
     costly = []
     for s in shapes:
-        if s._cheap or p.ndim != 2:
+        # Anything with an ``sdf`` may be passed (the terrain is); without a bounding box it is evaluated.
+        if getattr(s, "_cheap", True) or p.ndim != 2:
             if p.ndim == 2 and hasattr(s, "batch_sdf"):
                 batches.setdefault(type(s), []).append(s)
             else:
