@@ -80,6 +80,25 @@ def test_nearest_on_segments_matches_dense_sampling(shape):
     np.testing.assert_allclose(shape.sdf(p), d)
 
 
+@pytest.mark.parametrize("shape", [Prism(vertices=((4, 4), (8, 4), (6, 7)), z_min=2, z_max=6),
+                                   Prism(vertices=((4, 4), (8, 4), (6, 7))),
+                                   Box(min=(4, 4, 2), max=(7, 6, 5)), Box(min=(4, 4), max=(7, 6))])
+def test_nearest_on_segments_in_3d_matches_dense_sampling(shape):
+    """3D prisms and boxes: segments inside the height band take the polygon's closed form, the others
+    (over, under or through the band) the search; both agree with dense sampling."""
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(0, 12, (80, 3)), rng.uniform(0, 12, (80, 3))
+    a[:30, 2], b[:30, 2] = rng.uniform(2.5, 4.5, 30), rng.uniform(2.5, 4.5, 30)  # within the band
+    p, d = nearest_on_segments(shape, a, b)
+    t = np.linspace(0, 1, 20001)[None, :, None]
+    dense = shape.sdf((a[:, None, :] + t * (b - a)[:, None, :]).reshape(-1, 3)).reshape(80, -1).min(axis=1)
+    step = np.linalg.norm(b - a, axis=1) / 20000
+    assert np.all(d >= dense - step - 1e-9)
+    miss = dense > 1e-6
+    np.testing.assert_allclose(d[miss], dense[miss], atol=1e-4)
+    np.testing.assert_allclose(shape.sdf(p), d)
+
+
 def test_non_convex_shapes_are_covered_by_convex_pieces():
     u_shape = {"type": "prism", "vertices": [[5, 5], [9, 5], [9, 9], [8, 9], [8, 6], [6, 6], [6, 9], [5, 9]]}
     ring = {"type": "annulus", "center": [14, 14], "r_inner": 1.0, "r_outer": 2.0}

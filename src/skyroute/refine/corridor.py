@@ -127,20 +127,41 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
         t = np.clip(np.einsum("ij,ij->i", c - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
         p = a + t[:, None] * e
         return p, shape.sdf(p)
-    m, dim = a.shape
-    polygon = None
-    if isinstance(shape, Prism) and (dim == 2 or (shape.z_min is None and shape.z_max is None)):
+    dim = a.shape[1]
+    polygon, z_lo, z_hi = None, -np.inf, np.inf
+    if isinstance(shape, Prism):
         polygon = np.asarray(shape.vertices, float)
+        z_lo = -np.inf if shape.z_min is None else shape.z_min
+        z_hi = np.inf if shape.z_max is None else shape.z_max
     elif isinstance(shape, Box) and (dim == 2 or len(shape.min) == 2):
         (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
         polygon = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
-    if polygon is not None:
-        t = _polygon_nearest_t(polygon, a[:, :2], e[:, :2], shape)
-        if t is not None:
-            p = a + t[:, None] * e
-            d = shape.sdf(p)
-            if np.all(d > 0):
-                return p, d
+    if polygon is None:
+        return _zoom(shape, a, e)
+    # A segment within the piece's height band is nearest where its projection is nearest the polygon
+    # (the extruded SDF is the polygon's there): the closed form, for segments that miss the piece.
+    # The others (over or under a finite band: the cover of an annulus, a ridge) take the search.
+    if dim == 3:
+        zs = a[:, 2], a[:, 2] + e[:, 2]
+        band = (np.minimum(*zs) >= z_lo) & (np.maximum(*zs) <= z_hi)
+    else:
+        band = np.ones(len(a), bool)
+    p, d = np.zeros_like(a), np.zeros(len(a))
+    done = np.zeros(len(a), bool)
+    if band.any():
+        t = _polygon_nearest_t(polygon, a[band, :2], e[band, :2], shape)
+        pb = a[band] + t[:, None] * e[band]
+        db = shape.sdf(pb)
+        rows = np.flatnonzero(band)[db > 0]
+        p[rows], d[rows], done[rows] = pb[db > 0], db[db > 0], True
+    if not done.all():
+        p[~done], d[~done] = _zoom(shape, a[~done], e[~done])
+    return p, d
+
+
+def _zoom(shape: Shape, a: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`nearest_on_segments` by search: a coarse scan of the convex ``sdf(a + t e)``, then a zoom."""
+    m, dim = a.shape
     ts = np.linspace(0.0, 1.0, _COARSE + 1)
     pts = (a[:, None, :] + ts[None, :, None] * e[:, None, :]).reshape(-1, dim)
     vals = shape.sdf(pts).reshape(m, _COARSE + 1)
@@ -216,7 +237,7 @@ def _tangent_planes(pc: Piece, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return n, beta, np.linalg.norm(n, axis=1) > 0.999
 
 
-def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray | None:
+def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray:
     """Segment parameter of the point nearest a convex polygon, for segments that miss it.
 
     Two disjoint convex sets in the plane are closest at a vertex of one of them: a polygon vertex
