@@ -34,6 +34,7 @@ from ..core.geometry import (
     Shape,
     Sphere,
 )
+from ..core.identity_cache import IdentityCache
 from ..core.scenario import Scenario
 
 _COARSE = 8  # samples of a segment that bracket its nearest point before the zoom
@@ -92,8 +93,16 @@ def _convex_shapes(shape: Shape, dim: int) -> list[Shape]:
     return [shape]
 
 
+_PIECES = IdentityCache()
+
+
 def convex_pieces(scenario: Scenario) -> list[Piece]:
-    """The convex pieces of every obstacle and no-fly zone (see the module docstring)."""
+    """The convex pieces of every obstacle and no-fly zone (see the module docstring), built once per
+    scenario object (an annulus's cover is 96 validated prisms: 45 ms, on every refinement)."""
+    return list(_PIECES.get(scenario, "convex_pieces", lambda: tuple(_build_pieces(scenario))))
+
+
+def _build_pieces(scenario: Scenario) -> list[Piece]:
     import fcl
 
     dim = scenario.dim
