@@ -24,6 +24,7 @@ SUITES = ("cli", "core", "colony", "refine", "local", "online", "studies", "peer
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 # Tables a suite's README summary shows beside its targets (the rest stay in results/SUITE.md).
 SUMMARY_TABLES = {
+    "cli": ("fresh-process wall time",),
     "peers": ("target: cost vs OMPL (Paper A weights)", "target: length vs BIT* (length-only weights)",
               "target: ACA vs pmp ACO"),
 }
