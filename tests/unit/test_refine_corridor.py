@@ -179,3 +179,32 @@ def test_slots_hold_the_nearest_piece_of_each_shape_before_a_second_piece_of_one
     assert shapes == [("no_fly", 0), ("obstacles", 0), ("no_fly", 0)]
     np.testing.assert_allclose(clearance[0, 1], 2.0, atol=1e-9)  # the box's clearance, exactly
     assert clearance[0, 0] == pytest.approx(0.5, abs=0.01)  # the ring's outer radius 4.5 at 5 m from its centre
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_prism_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
+    """The corridor takes convex prism pieces (a ring's cover, a split U) in one array pass; the slots,
+    the distances and, for segments that miss their piece, the planes are those of the per-piece search
+    (whose normals are central differences of the SDF: normals 1e-5 apart at most, offsets 1e-4 m in a
+    20 m world)."""
+    z = {} if dim == 2 else {"z_min": 2.0, "z_max": 12.0}
+    scenario = _world([{"type": "annulus", "center": [10, 10], "r_inner": 2.0, "r_outer": 4.0, **z},
+                       {"type": "prism", "vertices": [[13, 1], [18, 1], [18, 6], [17, 6], [17, 2], [14, 2], [14, 6],
+                                                      [13, 6]], **z}], dim)
+    rng = np.random.default_rng(dim)
+    for _ in range(25):
+        path = rng.uniform(0, 20, (10, dim))
+        if dim == 3:
+            path[:, 2] = rng.uniform(0, 16)  # in the band, or over it (the search)
+        corridor = Corridor(scenario, slots=3, reach=6.0)
+        planes, dist, chosen = corridor.planes(path)
+        corridor._prisms = {}  # every piece through the per-piece search
+        planes_1, dist_1, chosen_1 = corridor.planes(path)
+        # The slots hold pieces at the same distances (adjacent pieces at equal distances, touching at a
+        # shared vertex, may trade places).
+        np.testing.assert_allclose(dist, dist_1, atol=1e-9)
+        same = np.array([[(c + [None] * 3)[k] == (c1 + [None] * 3)[k] for k in range(3)]
+                         for c, c1 in zip(chosen, chosen_1, strict=True)])
+        miss = same & np.isfinite(dist) & (dist > 1e-6)
+        np.testing.assert_allclose(planes[miss][:, :-1], planes_1[miss][:, :-1], atol=1e-5)
+        np.testing.assert_allclose(planes[miss][:, -1], planes_1[miss][:, -1], atol=1e-4)

@@ -265,6 +265,53 @@ def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape
     return best_t
 
 
+def _polygons_nearest(V: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (P,) from each point q[k] (P, 2) to its own convex polygon V[k] (P, n, 2), and
+    the polygon's boundary point nearest it (P, 2): every pair at once."""
+    e = np.roll(V, -1, axis=1) - V
+    w = q[:, None, :] - V
+    t = np.clip(np.einsum("pnj,pnj->pn", w, e) / np.maximum(np.einsum("pnj,pnj->pn", e, e), 1e-300), 0.0, 1.0)
+    foot = V + t[..., None] * e
+    d2 = np.einsum("pnj,pnj->pn", q[:, None, :] - foot, q[:, None, :] - foot)
+    k = np.argmin(d2, axis=1)
+    rows = np.arange(len(q))
+    cross = e[..., 0] * w[..., 1] - e[..., 1] * w[..., 0]
+    inside = np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)  # convex: one side of every edge
+    dist = np.sqrt(d2[rows, k])
+    return np.where(inside, -dist, dist), foot[rows, k]
+
+
+def _prism_planes(V: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each segment a[k]-b[k] and its convex prism's polygon V[k] (segments within the prism's height
+    band, so the distance is the polygon's in the plane): signed distance (P,), supporting plane (P,
+    dim+1) through the nearest point, and whether the segment misses the piece (False: use the search).
+
+    Two disjoint convex sets in the plane are closest at a vertex of one of them (a polygon vertex
+    projected on the segment, or a segment endpoint), and the plane through the piece's nearest point
+    normal to the gap supports a convex piece: what :func:`nearest_on_segments` and
+    :func:`_tangent_planes` give one piece at a time, for many pieces at once.
+    """
+    dim = a.shape[1]
+    a2, e2 = a[:, :2], (b - a)[:, :2]
+    ee = np.maximum(np.einsum("pj,pj->p", e2, e2), 1e-300)
+    tv = np.clip(np.einsum("pnj,pj->pn", V - a2[:, None, :], e2) / ee[:, None], 0.0, 1.0)
+    dv = np.linalg.norm(a2[:, None, :] + tv[..., None] * e2[:, None, :] - V, axis=2)
+    k = np.argmin(dv, axis=1)
+    rows = np.arange(len(a))
+    t, best = tv[rows, k], dv[rows, k]
+    for t_end, q in ((0.0, a2), (1.0, a2 + e2)):
+        d_end, _ = _polygons_nearest(V, q)
+        better = d_end < best
+        t, best = np.where(better, t_end, t), np.where(better, d_end, best)
+    q = a + t[:, None] * (b - a)
+    d, foot = _polygons_nearest(V, q[:, :2])
+    ok = d > 1e-9 * np.maximum(1.0, np.abs(q[:, :2]).max(axis=1))
+    n = np.zeros((len(a), dim))
+    n[:, :2] = (q[:, :2] - foot) / np.where(ok, d, 1.0)[:, None]
+    beta = np.einsum("pj,pj->p", n[:, :2], foot)
+    return d, np.concatenate([n, beta[:, None]], axis=1), ok
+
+
 class Corridor:
     """Separating planes for the segments of a path against the convex pieces near them.
 
@@ -284,6 +331,18 @@ class Corridor:
         self._lo = np.array([pc.lo for pc in self.pieces]).reshape(-1, self.dim)
         self._hi = np.array([pc.hi for pc in self.pieces]).reshape(-1, self.dim)
         self._forced: set[tuple[int, int]] = set()  # (segment, piece) pairs kept whatever their distance
+        # Convex prism pieces by vertex count (a ring's cover, a split U): planes() takes each group at
+        # once; one call per piece cost 2 ms, most of a round's corridor on worlds with such shapes.
+        groups: dict[int, list[int]] = {}
+        self._band = np.tile([-np.inf, np.inf], (len(self.pieces), 1))
+        for j, pc in enumerate(self.pieces):
+            if isinstance(pc.shape, Prism):
+                groups.setdefault(len(pc.shape.vertices), []).append(j)
+                if self.dim == 3:
+                    self._band[j] = [-np.inf if pc.shape.z_min is None else pc.shape.z_min,
+                                     np.inf if pc.shape.z_max is None else pc.shape.z_max]
+        self._prisms = {k: np.array(js) for k, js in groups.items()}
+        self._vertices = {j: np.asarray(self.pieces[j].shape.vertices, float) for js in self._prisms.values() for j in js}
         self._mesh_planes: dict[tuple[int, int], np.ndarray] = {}  # last separating plane of a mesh pair
 
     def force(self, segment: int, group: str, index: int) -> int:
@@ -316,12 +375,31 @@ class Corridor:
             if i < m:
                 near[i, j] = True
         cand: list[list[tuple[float, int, np.ndarray]]] = [[] for _ in range(m)]
-        for j in np.flatnonzero(near.any(axis=0)):
-            segs = np.flatnonzero(near[:, j])
+
+        def add(i, j, d, plane):
+            forced = (int(i), int(j)) in self._forced
+            if plane is not None and (forced or d - self.scenario.vehicle.radius < self.reach):
+                cand[i].append(((0 if forced else 1, d), int(j), plane, d))
+
+        rest = near.copy()
+        for js in self._prisms.values():
+            ii, jj = np.nonzero(near[:, js])
+            jj = js[jj]
+            if self.dim == 3:  # within the height band: the distance is the polygon's
+                zlo, zhi = np.minimum(a[ii, 2], b[ii, 2]), np.maximum(a[ii, 2], b[ii, 2])
+                keep = (zlo >= self._band[jj, 0]) & (zhi <= self._band[jj, 1])
+                ii, jj = ii[keep], jj[keep]
+            if not len(ii):
+                continue
+            V = np.stack([self._vertices[j] for j in jj])
+            d, planes, ok = _prism_planes(V, a[ii], b[ii])
+            for i, j, dk, plane in zip(ii[ok], jj[ok], d[ok], planes[ok], strict=True):
+                add(i, j, dk, plane)
+            rest[ii[ok], jj[ok]] = False  # a segment that meets its piece takes the search below
+        for j in np.flatnonzero(rest.any(axis=0)):
+            segs = np.flatnonzero(rest[:, j])
             for i, d, plane in zip(segs, *self._separate(j, a[segs], b[segs], segs), strict=True):
-                forced = (int(i), int(j)) in self._forced
-                if plane is not None and (forced or d - self.scenario.vehicle.radius < self.reach):
-                    cand[i].append(((0 if forced else 1, d), int(j), plane, d))
+                add(i, j, d, plane)
         for i in range(m):
             for k, (_, j, plane, d) in enumerate(self._rank(cand[i])[: self.slots]):
                 out[i, k] = plane
@@ -336,11 +414,11 @@ class Corridor:
         no-fly zone a metre away had neither a plane nor a ramp in the NLP."""
         seen: dict[tuple[str, int], int] = {}
         tiered = []
-        for c in sorted(cand, key=lambda c: c[0]):
+        for c in sorted(cand, key=lambda c: (c[0], c[1])):  # ties by piece index, whatever the order found
             shape = (self.pieces[c[1]].group, self.pieces[c[1]].index)
             tiered.append((min(seen.get(shape, 0), 1), c))
             seen[shape] = seen.get(shape, 0) + 1
-        return [c for _, c in sorted(tiered, key=lambda tc: (tc[0], tc[1][0]))]
+        return [c for _, c in sorted(tiered, key=lambda tc: (tc[0], tc[1][0], tc[1][1]))]
 
     def ramp_planes(self, path: np.ndarray, planes: np.ndarray, chosen: list[list[int]], samples: int) -> np.ndarray:
         """(N-1, samples + 2, slots, dim+1) planes ``(n, beta)`` for the ramp of each slot's piece: tangent to
