@@ -29,6 +29,11 @@ def _world(name: str):
         from benchmarks.worlds import random_world_3d
 
         return random_world_3d(int(name.rsplit("_", 1)[1]))
+    if name.startswith("prisms_"):  # prisms_2d_K, prisms_3d_K
+        from benchmarks.worlds import random_world_prisms
+
+        _, kind, seed = name.split("_")
+        return random_world_prisms(int(kind[0]), int(seed))
     return skyroute.load_scenario(EXAMPLES / f"{name}.toml")
 
 

@@ -109,12 +109,16 @@ EXAMPLE_WORLDS = ("paper_2d", "bug2_wall", "shapes_2d", "paper_3d", "shapes_3d",
 def _specs(quick: bool) -> list[dict]:
     # Twice the issue's minimum counts: on seeds 10-29 alone, 3D SUCCESS was once 16/20 while seeds 0-9
     # (the ones tuned against) showed 10/10.
-    n2, n3, n_len = (4, 2, 3) if quick else (60, 40, 12)
+    n2, n3, n_len, n_p2, n_p3 = (4, 2, 3, 2, 1) if quick else (60, 40, 12, 20, 8)
     specs = [{"world": w, "weights": "paper"} for w in EXAMPLE_WORLDS]
     specs += [{"world": w, "weights": "length"} for w in ("paper_2d", "bug2_wall")]
     specs += [{"world": f"random_2d_{k}", "weights": "paper"} for k in range(n2)]
     specs += [{"world": f"random_2d_{k}", "weights": "length"} for k in range(n_len)]
     specs += [{"world": f"random_3d_{k}", "weights": "paper"} for k in range(n3)]
+    # Extruded polygons and an annulus (the corridor's convex pieces): outside the issue's populations,
+    # so the timing targets below keep the worlds they were set on; the safety targets cover them.
+    specs += [{"world": f"prisms_2d_{k}", "weights": "paper"} for k in range(n_p2)]
+    specs += [{"world": f"prisms_3d_{k}", "weights": "paper"} for k in range(n_p3)]
     return specs
 
 
@@ -153,7 +157,8 @@ def run(quick: bool = False) -> dict:
     ex = [r for r in rows if r["world"] in EXAMPLE_WORLDS]
     rnd2 = [r for r in rows if r["world"].startswith("random_2d") and r["weights"] == "paper"]
     rnd3 = [r for r in rows if r["world"].startswith("random_3d")]
-    ok = [r for r in rows if "first call s" in r]
+    prisms = [r for r in rows if r["world"].startswith("prisms_")]
+    ok = [r for r in rows if "first call s" in r and not r["world"].startswith("prisms_")]
 
     def rate(rs):
         return sum(bool(r.get("success")) for r in rs) / max(len(rs), 1)
@@ -162,7 +167,7 @@ def run(quick: bool = False) -> dict:
     f3 = [r["first call s"] for r in ok if r["dim"] == 3]
     r2 = [r["re-solve s"] for r in ok if r["dim"] == 2]
     r3 = [r["re-solve s"] for r in ok if r["dim"] == 3]
-    worse = [r["world"] for r in ok if r["status"] == "SUCCESS" and r.get("plan verified")
+    worse = [r["world"] for r in rows if "first call s" in r and r["status"] == "SUCCESS" and r.get("plan verified")
              and r["cost after"] > r["cost before"] * (1 + 1e-9)]
     unsafe = [r["world"] for r in rows if r.get("usable") is False and r.get("status") in ("SUCCESS",)]
     rnd_len = [x for x in lengths if x["world"].startswith("random")]
@@ -185,6 +190,11 @@ def run(quick: bool = False) -> dict:
          "measured": f"median {_median(f3):.2f} s, worst {max(f3, default=float('nan')):.2f} s over {len(f3)}; "
                      f"paper_3d {p3['first call s'] if p3 else float('nan'):.2f} s",
          "met": bool(f3) and _median(f3) <= 1.5 and max(f3) <= 5.0},
+        {"target": "prism and annulus worlds (not an issue target): SUCCESS reported",
+         "measured": f"2D {rate([r for r in prisms if r.get('dim') == 2]):.0%} of {sum(r.get('dim') == 2 for r in prisms)}, "
+                     f"3D {rate([r for r in prisms if r.get('dim') == 3]):.0%} of {sum(r.get('dim') == 3 for r in prisms)}; "
+                     f"first call median {_median([r['first call s'] for r in prisms if 'first call s' in r]):.2f} s",
+         "met": rate(prisms) >= 0.98},
         {"target": "re-solve in a warm process: median <= 0.1 s 2D, <= 0.3 s 3D",
          "measured": f"2D {_median(r2):.2f} s, 3D {_median(r3):.2f} s", "met": _median(r2) <= 0.1 and _median(r3) <= 0.3},
         {"target": "refined weighted cost <= the discrete plan's whenever SUCCESS and the plan verifies (else a labelled fallback)",

@@ -103,3 +103,51 @@ def random_world_3d(seed: int, size: tuple[float, float, float] = (6000.0, 6000.
                     "altitude": {"min": 50.0, "max": 1500.0, "cruise": alt}},
         "obstacles": obstacles,
     })
+
+
+def random_world_prisms(dim: int, seed: int) -> Scenario:
+    """A random world of extruded polygons and an annulus no-fly zone, for the corridor's convex pieces.
+
+    2D: ``random_world_2d`` (100 m, 20-40 shapes) with about 70% of its boxes turned into rotated
+    quadrilateral prisms. 3D: ``random_world_3d`` with four pentagonal prisms rising from the ground
+    (20-60% of the world's height). Both get one annulus no-fly zone (3D: up to half the height) in
+    the middle half of the world; start and goal stay clear by 10-12% of the smaller extent.
+    """
+    rng = np.random.default_rng(1000 + seed)
+    base = random_world_2d(seed, size=(100.0, 100.0), n_obstacles=20 + seed % 21) if dim == 2 else random_world_3d(seed)
+    d = base.model_dump(mode="json", exclude_none=True)
+    lo, hi = np.array(d["bounds"]["min"][:2]), np.array(d["bounds"]["max"][:2])
+    ext = hi - lo
+    ends = np.array([d["start"]["position"][:2], d["goal"]["position"][:2]])
+    keep = 0.1 * ext.min()
+    obstacles = []
+    for o in d["obstacles"]:
+        if o["type"] == "box" and dim == 2 and rng.random() < 0.7:
+            a, b = np.array(o["min"][:2]), np.array(o["max"][:2])
+            th = rng.uniform(0.0, np.pi)
+            rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+            v = (np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * (b - a) / 2) @ rot.T + (a + b) / 2
+            if all(np.linalg.norm(v - e, axis=1).min() > keep for e in ends) and np.all((v > lo) & (v < hi)):
+                obstacles.append({"type": "prism", "vertices": v.round(3).tolist()})
+                continue
+        obstacles.append(o)
+    if dim == 3:
+        top = d["bounds"]["max"][2]
+        for _ in range(4):
+            c, r = lo + rng.uniform(0.2, 0.8, 2) * ext, rng.uniform(0.03, 0.07) * ext.min()
+            ang = np.sort(rng.uniform(0.0, 2 * np.pi, 5))
+            if np.linalg.norm(ends - c, axis=1).min() > r + 0.12 * ext.min():
+                obstacles.append({"type": "prism", "vertices": (c + r * np.c_[np.cos(ang), np.sin(ang)]).round(2).tolist(),
+                                  "z_min": 0.0, "z_max": float(rng.uniform(0.2, 0.6) * top)})
+    d["obstacles"] = obstacles
+    for _ in range(50):
+        c, ro = lo + rng.uniform(0.25, 0.75, 2) * ext, rng.uniform(0.06, 0.1) * ext.min()
+        if np.linalg.norm(ends - c, axis=1).min() > ro + 0.12 * ext.min():
+            ring = {"type": "annulus", "center": c.round(3).tolist(), "r_inner": round(0.5 * ro, 3),
+                    "r_outer": round(ro, 3), "name": "ring"}
+            if dim == 3:
+                ring.update({"z_min": 0.0, "z_max": float(0.5 * d["bounds"]["max"][2])})
+            d.setdefault("no_fly", []).append(ring)
+            break
+    d["name"] = f"prisms-{dim}d-{seed}"
+    return scenario_from_dict(d)
