@@ -158,7 +158,7 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     p, d = np.zeros_like(a), np.zeros(len(a))
     done = np.zeros(len(a), bool)
     if band.any():
-        t = _polygon_nearest_t(polygon, a[band, :2], e[band, :2], shape)
+        t = _polygon_nearest_t(np.broadcast_to(polygon, (int(band.sum()), *polygon.shape)), a[band, :2], e[band, :2])
         pb = a[band] + t[:, None] * e[band]
         db = shape.sdf(pb)
         rows = np.flatnonzero(band)[db > 0]
@@ -246,23 +246,24 @@ def _tangent_planes(pc: Piece, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return n, beta, np.linalg.norm(n, axis=1) > 0.999
 
 
-def _polygon_nearest_t(v: np.ndarray, a: np.ndarray, e: np.ndarray, shape: Shape) -> np.ndarray:
-    """Segment parameter of the point nearest a convex polygon, for segments that miss it.
+def _polygon_nearest_t(V: np.ndarray, a: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Parameter of the point of each segment a[k] + t e[k] (2D) nearest its own convex polygon V[k]
+    (P, n, 2), for segments that miss it.
 
     Two disjoint convex sets in the plane are closest at a vertex of one of them: a polygon vertex
     projected on the segment, or a segment endpoint. Segments that meet the polygon need the search.
     """
-    ee = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
-    tv = np.clip(np.einsum("mkj,mj->mk", v[None, :, :] - a[:, None, :], e) / ee[:, None], 0.0, 1.0)  # (m, k)
-    dv = np.linalg.norm(a[:, None, :] + tv[:, :, None] * e[:, None, :] - v[None, :, :], axis=2)
+    ee = np.maximum(np.einsum("pj,pj->p", e, e), 1e-300)
+    tv = np.clip(np.einsum("pnj,pj->pn", V - a[:, None, :], e) / ee[:, None], 0.0, 1.0)
+    dv = np.linalg.norm(a[:, None, :] + tv[..., None] * e[:, None, :] - V, axis=2)
     k = np.argmin(dv, axis=1)
     rows = np.arange(len(a))
-    best_t, best_d = tv[rows, k], dv[rows, k]
-    for t_end, pts in ((0.0, a), (1.0, a + e)):
-        d_end = shape.sdf(pts)
-        better = d_end < best_d
-        best_t, best_d = np.where(better, t_end, best_t), np.where(better, d_end, best_d)
-    return best_t
+    t, best = tv[rows, k], dv[rows, k]
+    for t_end, q in ((0.0, a), (1.0, a + e)):
+        d_end, _ = _polygons_nearest(V, q)
+        better = d_end < best
+        t, best = np.where(better, t_end, t), np.where(better, d_end, best)
+    return t
 
 
 def _polygons_nearest(V: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -286,23 +287,12 @@ def _prism_planes(V: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarr
     band, so the distance is the polygon's in the plane): signed distance (P,), supporting plane (P,
     dim+1) through the nearest point, and whether the segment misses the piece (False: use the search).
 
-    Two disjoint convex sets in the plane are closest at a vertex of one of them (a polygon vertex
-    projected on the segment, or a segment endpoint), and the plane through the piece's nearest point
-    normal to the gap supports a convex piece: what :func:`nearest_on_segments` and
+    The nearest point comes from :func:`_polygon_nearest_t`, and the plane through the piece's nearest
+    point normal to the gap supports a convex piece: what :func:`nearest_on_segments` and
     :func:`_tangent_planes` give one piece at a time, for many pieces at once.
     """
     dim = a.shape[1]
-    a2, e2 = a[:, :2], (b - a)[:, :2]
-    ee = np.maximum(np.einsum("pj,pj->p", e2, e2), 1e-300)
-    tv = np.clip(np.einsum("pnj,pj->pn", V - a2[:, None, :], e2) / ee[:, None], 0.0, 1.0)
-    dv = np.linalg.norm(a2[:, None, :] + tv[..., None] * e2[:, None, :] - V, axis=2)
-    k = np.argmin(dv, axis=1)
-    rows = np.arange(len(a))
-    t, best = tv[rows, k], dv[rows, k]
-    for t_end, q in ((0.0, a2), (1.0, a2 + e2)):
-        d_end, _ = _polygons_nearest(V, q)
-        better = d_end < best
-        t, best = np.where(better, t_end, t), np.where(better, d_end, best)
+    t = _polygon_nearest_t(V, a[:, :2], (b - a)[:, :2])
     q = a + t[:, None] * (b - a)
     d, foot = _polygons_nearest(V, q[:, :2])
     ok = d > 1e-9 * np.maximum(1.0, np.abs(q[:, :2]).max(axis=1))
@@ -341,8 +331,9 @@ class Corridor:
                 if self.dim == 3:
                     self._band[j] = [-np.inf if pc.shape.z_min is None else pc.shape.z_min,
                                      np.inf if pc.shape.z_max is None else pc.shape.z_max]
-        self._prisms = {k: np.array(js) for k, js in groups.items()}
-        self._vertices = {j: np.asarray(self.pieces[j].shape.vertices, float) for js in self._prisms.values() for j in js}
+        # vertex count -> (piece indices, their polygons stacked (pieces, vertices, 2))
+        self._prisms = {k: (np.array(js), np.array([self.pieces[j].shape.vertices for j in js], float))
+                        for k, js in groups.items()}
         self._mesh_planes: dict[tuple[int, int], np.ndarray] = {}  # last separating plane of a mesh pair
 
     def force(self, segment: int, group: str, index: int) -> int:
@@ -382,17 +373,16 @@ class Corridor:
                 cand[i].append(((0 if forced else 1, d), int(j), plane, d))
 
         rest = near.copy()
-        for js in self._prisms.values():
-            ii, jj = np.nonzero(near[:, js])
-            jj = js[jj]
+        for js, polygons in self._prisms.values():
+            ii, local = np.nonzero(near[:, js])
+            jj = js[local]
             if self.dim == 3:  # within the height band: the distance is the polygon's
                 zlo, zhi = np.minimum(a[ii, 2], b[ii, 2]), np.maximum(a[ii, 2], b[ii, 2])
                 keep = (zlo >= self._band[jj, 0]) & (zhi <= self._band[jj, 1])
-                ii, jj = ii[keep], jj[keep]
+                ii, jj, local = ii[keep], jj[keep], local[keep]
             if not len(ii):
                 continue
-            V = np.stack([self._vertices[j] for j in jj])
-            d, planes, ok = _prism_planes(V, a[ii], b[ii])
+            d, planes, ok = _prism_planes(polygons[local], a[ii], b[ii])
             for i, j, dk, plane in zip(ii[ok], jj[ok], d[ok], planes[ok], strict=True):
                 add(i, j, dk, plane)
             rest[ii[ok], jj[ok]] = False  # a segment that meets its piece takes the search below
