@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+import skyroute
 from skyroute.core.collision import CollisionWorld, winding_numbers
 from skyroute.core.distance import polygon_sdf, sdf_gradient, union_sdf
 from skyroute.core.fcl_shapes import SEGMENTS, tessellation_error
@@ -460,6 +461,24 @@ def test_touching_is_clear_entering_is_not():
     assert w3.segments_clear(a3, b3).tolist() == [True, False, True]
     assert w3.path_clear(np.array([[-1, 0.5, 1.5], [2, 0.5, 1.5], [2, 3, 1.5]]))
     assert w3.first_hit(np.array([[-1, 0.5, 1.5], [2, 0.5, 1.5], [0.5, 0.5, 1.2]])).segment == 1
+
+
+def test_a_face_on_the_map_edge_leaves_no_passage():
+    # A box and a prism standing on the bottom edge: sliding along the edge under them is a passage of
+    # zero width (blocked); along their faces inside the world, or along the edge beside them, touching.
+    w = world([{"type": "box", "min": [2, 0], "max": [4, 3]}, {"type": "prism", "vertices": [[6, 0], [8, 0], [8, 2], [6, 2]]}],
+              [0, 0], [10, 10])
+    blocked = [((1, 0), (5, 0)), ((2.5, 0), (3.5, 0)), ((6, 0), (8, 0)), ((0, 0), (10, 0))]
+    touching = [((1, 3), (5, 3)), ((4, 0), (4, 5)), ((4, 0), (6, 0)), ((0, 0), (2, 0)), ((5, 2), (9, 2)), ((8, 0), (8, 4))]
+    a = np.array([p for p, _ in blocked + touching], float)
+    b = np.array([q for _, q in blocked + touching], float)
+    assert w.segments_clear(a, b).tolist() == [False] * len(blocked) + [True] * len(touching)
+    # and the lattice's shortest path between two points of the edge goes over the box, not under it
+    data = {"bounds": {"min": [0, 0], "max": [10, 10]}, "start": {"position": [0, 0]}, "goal": {"position": [5, 0]},
+            "obstacles": [{"type": "box", "min": [2, 0], "max": [4, 3]}]}
+    plan = skyroute.plan(scenario_from_dict(data), "lattice", weights={"length": 1.0})
+    assert plan and plan.length == pytest.approx(5 + 3 * math.sqrt(2), abs=1e-6)  # (2, 2), (2, 3), (4, 3), (4, 1)
+    assert CollisionWorld(plan.problem.scenario).path_clear(plan.waypoints) and plan.waypoints[:, 1].max() == pytest.approx(3.0)
 
 
 def test_round_shapes_are_tessellated_conservatively():

@@ -107,6 +107,8 @@ class CollisionWorld:
         extent = float(np.max(scenario.bounds.hi - scenario.bounds.lo))
         self.touch_tolerance = 1e-9 * max(1.0, extent)
         """Contacts shallower than this (m) are touching, not entering."""
+        self.edge_probe = 1e-6 * max(1.0, extent)
+        """A gap (m) between a shape and the world's bounds narrower than this is no passage."""
         self.tessellation_error = max((tessellation_error(s) for s in self._shapes), default=0.0)
         """Largest distance (m) by which FCL's geometry reaches outside the exact shapes."""
         self._manager = fcl.DynamicAABBTreeCollisionManager()
@@ -309,11 +311,35 @@ class CollisionWorld:
         contact = todo[~out[todo]]  # in contact: touching is allowed, entering is not
         for k, moved in zip(contact, self._moved_off_many(a[contact], b[contact], r), strict=True):
             out[k] = moved is not None and clear(moved)
+        # A segment on a face of the bounds that slides along a shape's face on the same plane (a box
+        # from min y = 0) touches both, but in a passage of zero width: no refinement can keep such a
+        # path clear (its feasible set has no interior) and no operator would fly it. It is the segment
+        # whose copy moved ``edge_probe`` into the world (and shortened as much) enters a shape.
+        inward = self._into_bounds(a, b)
+        edge = np.flatnonzero(out & inward.any(axis=1))
+        if len(edge):
+            u = b[edge] - a[edge]
+            length = np.linalg.norm(u, axis=1, keepdims=True)
+            d = self.edge_probe
+            shrink = u / np.maximum(length, 1e-300) * np.minimum(d, 0.25 * length)
+            pa, pb = a[edge] + d * inward[edge] + shrink, b[edge] + d * inward[edge] - shrink
+            probe_ok = np.array([clear(self._capsule(p, q, r)) for p, q in zip(pa, pb, strict=True)])
+            if self._meshes and probe_ok.any():
+                probe_ok[probe_ok] = ~self._inside_meshes(pa[probe_ok], pb[probe_ok]).any(axis=1)
+            out[edge] = probe_ok
         # A capsule that meets no triangle of a mesh is either wholly outside it or wholly inside.
         if out.any() and self._meshes:
             ids = np.flatnonzero(out)
             out[ids] = ~self._inside_meshes(a[ids], b[ids]).any(axis=1)
         return out
+
+    def _into_bounds(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(n, dim): for each segment with both ends on a face of the bounds (within ``touch_tolerance``),
+        the unit axis direction(s) into the world from that face; zeros elsewhere."""
+        lo, hi, tol = self.scenario.bounds.lo, self.scenario.bounds.hi, self.touch_tolerance
+        on_lo = (np.abs(a - lo) <= tol) & (np.abs(b - lo) <= tol)
+        on_hi = (np.abs(a - hi) <= tol) & (np.abs(b - hi) <= tol)
+        return on_lo.astype(float) - on_hi.astype(float)
 
     def _inside_meshes(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(n, number of objects) bool: whether segment a[k]-b[k], known to cross no surface, lies inside
