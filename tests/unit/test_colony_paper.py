@@ -22,6 +22,7 @@ from skyroute.core.planners.colony_model import ColonyGraph, route_bias, step_mo
 from skyroute.core.planners.routes import distinct_threshold, frechet_exceeds
 from skyroute.core.problem import Problem
 from skyroute.io import scenario_from_dict
+from skyroute.refine.result import RefineStatus
 
 BUDGET = Termination(max_iterations=10)
 
@@ -229,6 +230,25 @@ def test_refine_best_rejects_bad_options(paper_2d):
         refine_best(plan, budget=-1.0)
 
 
+def test_refine_best_spends_an_iteration_budget_and_is_deterministic(paper_2d):
+    from skyroute.refine import refine
+    from skyroute.refine.multi import refine_best
+
+    plan = LatticeSearch().plan(paper_2d)
+    single = refine(plan)
+    runs = [refine_best(plan, first=single, budget=0.5, seed=1) for _ in range(2)]
+    info = runs[0].report.extra["multi"]
+    own = info["routes"][0]["iterations"]
+    assert own == single.report.iterations
+    spent = [r["iterations"] for r in info["routes"][1:]]
+    assert any(r["status"] != "SKIPPED" for r in info["routes"][1:])
+    assert sum(spent) <= int(0.5 * own)
+    # a count, not a clock: the same call keeps the same route and returns the same trajectory
+    assert runs[1].report.extra["multi"]["chosen"] == info["chosen"]
+    assert [r["iterations"] for r in runs[1].report.extra["multi"]["routes"]] == [own, *spent]
+    assert np.array_equal(runs[0].waypoints, runs[1].waypoints)
+
+
 @pytest.mark.slow
 def test_refine_best_is_never_worse_than_the_plan_s_own_refinement():
     from benchmarks.worlds import random_world_2d
@@ -239,8 +259,9 @@ def test_refine_best_is_never_worse_than_the_plan_s_own_refinement():
     plan = LatticeSearch().plan(problem)
     single = refine(plan)
     best = refine_best(plan, first=single, budget=5.0)
+    assert single.status is RefineStatus.SUCCESS and best.status is RefineStatus.SUCCESS
     assert best.report.cost_after.total <= single.report.cost_after.total + 1e-12
     info = best.report.extra["multi"]
     assert info["routes"][0]["refined"] == single.report.cost_after.total
-    usable = [r["refined"] for r in info["routes"] if r["status"] not in ("SKIPPED", "INFEASIBLE", "FAILED")]
-    assert best.report.cost_after.total == min(usable)
+    refined = [r["refined"] for r in info["routes"] if r["status"] == "SUCCESS"]
+    assert best.report.cost_after.total == min(refined)

@@ -136,6 +136,29 @@ def test_time_limit_returns_a_verified_stage_and_says_so():
     assert "time limit" in traj.report.message
 
 
+def test_iteration_limit_is_exact_deterministic_and_said():
+    scenario = skyroute.load_scenario(EXAMPLES / "paper_2d.toml")
+    plan = skyroute.plan(scenario)
+    full = skyroute.refine(plan)
+    assert full.status is RefineStatus.SUCCESS and full.report.iterations > 30
+    cut = [skyroute.refine(plan, max_iterations=25) for _ in range(2)]
+    for traj in cut:
+        # 25 iterations end inside the first round: the verified discrete plan or smoothed start comes back
+        assert traj.report.iterations == 25 and traj.status is not RefineStatus.SUCCESS and traj.verification.ok
+        assert "iteration limit" in traj.report.message
+    assert np.array_equal(cut[0].waypoints, cut[1].waypoints)
+    # a budget the full solve fits in changes nothing
+    same = skyroute.refine(plan, max_iterations=full.report.iterations)
+    assert same.status is RefineStatus.SUCCESS and np.array_equal(same.waypoints, full.waypoints)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True])
+def test_bad_iteration_limit_names_the_option(bad):
+    plan = skyroute.plan(_world([{"type": "circle", "center": [10, 10], "radius": 2.0}]), weights=LENGTH_ONLY)
+    with pytest.raises(ValueError, match="max_iterations"):
+        skyroute.refine(plan, max_iterations=bad)
+
+
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, math.nan, True])
 def test_bad_time_limit_names_the_option(bad):
     plan = skyroute.plan(_world([{"type": "circle", "center": [10, 10], "radius": 2.0}]), weights=LENGTH_ONLY)

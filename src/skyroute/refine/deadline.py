@@ -1,19 +1,45 @@
-"""IPOPT's time limit: an iteration callback that asks IPOPT to stop once a wall-clock deadline passes."""
+"""Bounded effort: a wall-clock deadline and an IPOPT iteration budget, and the callback that enforces them."""
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
+
+
+@dataclass
+class Effort:
+    """What a refinement may still spend: until ``deadline`` (``time.perf_counter`` s) and ``iterations``
+    IPOPT iterations over all its solves. The iteration budget is deterministic (the same call stops at
+    the same iterate on any machine); the deadline is not, and is the user's guard against a slow host."""
+
+    deadline: float = math.inf
+    iterations: float = math.inf
+
+    def spend(self, iterations: int) -> None:
+        self.iterations -= iterations
+
+    def exhausted(self) -> str | None:
+        """Why no further solve may start (``"time limit"`` or ``"iteration limit"``), else None."""
+        if self.iterations <= 0:
+            return "iteration limit"
+        if time.perf_counter() > self.deadline:
+            return "time limit"
+        return None
 
 
 def deadline_callback(ca, nx: int, ng: int, np_: int):
-    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes."""
+    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes
+    or ``callback.iteration_limit`` iterations are done; ``callback.stopped`` says which (else None)."""
 
     class Deadline(ca.Callback):
         def __init__(self):
             ca.Callback.__init__(self)
-            self.deadline = math.inf
+            self.reset(math.inf, math.inf)
             self.construct("skyroute_deadline", {})
+
+        def reset(self, deadline: float, iteration_limit: float) -> None:
+            self.deadline, self.iteration_limit, self.calls, self.stopped = deadline, iteration_limit, 0, None
 
         def get_n_in(self):
             return ca.nlpsol_n_out()
@@ -40,6 +66,12 @@ def deadline_callback(ca, nx: int, ng: int, np_: int):
             return ca.Sparsity(0, 0)
 
         def eval(self, arg):
-            return [1 if time.perf_counter() > self.deadline else 0]
+            # IPOPT calls this once per iteration, iteration 0 included: call k ends iteration k - 1.
+            self.calls += 1
+            if self.calls - 1 >= self.iteration_limit:
+                self.stopped = "iteration limit"
+            elif time.perf_counter() > self.deadline:
+                self.stopped = "time limit"
+            return [1 if self.stopped else 0]
 
     return Deadline()

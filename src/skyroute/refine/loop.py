@@ -4,7 +4,7 @@ Each round linearises every nearby convex piece at the current path (:class:`~.c
 the planes as parameters of the cached model (:mod:`.model`) and re-solves from the last solution. Each
 round's solution is clear of every convex piece in its slots by construction, so it is normally
 verified at once; the loop then only tightens the planes towards the optimum and stops when the
-objective no longer moves, at ``max_rounds`` or at the deadline. A piece that a solution still enters
+objective no longer moves, at ``max_rounds`` or when the effort (time or iterations) runs out. A piece that a solution still enters
 (it was not in that segment's slots) is pinned to the segment, and the round is solved again.
 
 The planes and the ramps they carry are a model of the clearance linearised at the round's path, exact
@@ -17,13 +17,13 @@ this turned 4 of 4 fallbacks whose NLP had ended above its own start into succes
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.collision import CollisionWorld
 from .corridor import Corridor
+from .deadline import Effort
 from .model import model_for
 from .setup import CONVERGED, TRUST_RETRIES, Setup
 from .verify import Tolerances, Verification, verify
@@ -78,7 +78,7 @@ class _Rounds:
         self.corridor = Corridor(setup.scenario, setup.key.slots, reach)
         self.built, self.polish = built, polish
 
-    def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, deadline: float,
+    def solve(self, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, effort: Effort,
               trust: float = math.inf, polish: bool = False):
         """Planes at ``path``, one IPOPT solve from ``x`` (and multipliers ``lam``), waypoints within
         ``trust`` (m) of ``path``, to IPOPT's tolerance if ``polish``; tallies ``out``."""
@@ -89,7 +89,7 @@ class _Rounds:
         lbx, ubx = setup.trust_box(path, lbx, ubx, trust)
         out.planes = sum(len(c) for c in chosen)
         lam_g = None if lam[0] is None else self._carry(lam[0], lam[2], chosen)
-        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam_g, lam_x0=lam[1], deadline=deadline,
+        sol = model.solve(x, p, lbx, ubx, self.lbg, self.ubg, lam_g0=lam_g, lam_x0=lam[1], effort=effort,
                           polish=polish or (self.polish and lam[0] is None))
         sol.chosen = chosen
         if sol.return_status == "Invalid_Option":  # a value IPOPT accepts by type but not at solve time
@@ -118,7 +118,7 @@ class _Rounds:
     def failed(self, out: LoopOutcome, rnd: int, sol, cand: np.ndarray, best) -> str:
         """Record an unsuccessful solve; the best earlier round stands if it verifies. Returns the reason."""
         out.timed_out = sol.return_status == "User_Requested_Stop"
-        reason = f"IPOPT: {sol.return_status} in round {rnd}" + (" (time limit)" if out.timed_out else "")
+        reason = f"IPOPT: {sol.return_status} in round {rnd}" + (f" ({sol.stopped or 'time limit'})" if out.timed_out else "")
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations})
         if best is not None:
             v = verify(self.setup.scenario, best[1], self.world, self.tolerances)
@@ -144,9 +144,9 @@ class _Rounds:
 
 
 def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, reach: float, max_rounds: int,
-             deadline: float, tolerances: Tolerances | None = None, on_round=None,
+             effort: Effort, tolerances: Tolerances | None = None, on_round=None,
              polish: bool = False) -> LoopOutcome:
-    """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or ``deadline``.
+    """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or the end of ``effort``.
 
     Rounds continue from each other while the weighted cost (CostModel's, not the NLP's surrogate)
     improves by more than :data:`~.setup.CONVERGED`; the best round is then verified. If it does not
@@ -168,23 +168,23 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
     start_cost = setup.cost.evaluate(path).objective
     while rnd < max_rounds:
         rnd += 1
-        sol, cand = rounds.solve(out, rnd, path, x, lam, deadline, polish=polish_warm)
+        sol, cand = rounds.solve(out, rnd, path, x, lam, effort, polish=polish_warm)
         if not sol.success:
             reason = rounds.failed(out, rnd, sol, cand, best)
             break
         breakdown = setup.cost.evaluate(cand)
-        if _regressed(setup, sol, breakdown, best, deadline):
+        if _regressed(setup, sol, breakdown, best, effort):
             polish_warm = True
-            sol, cand, breakdown = _polished(rounds, out, rnd, path, x, lam, sol, cand, breakdown, deadline)
+            sol, cand, breakdown = _polished(rounds, out, rnd, path, x, lam, sol, cand, breakdown, effort)
         elif best is None and breakdown.objective >= start_cost and breakdown.penalty == 0:
-            sol, cand, breakdown = _trust_retries(rounds, out, rnd, path, x, sol, cand, breakdown, start_cost, deadline)
+            sol, cand, breakdown = _trust_retries(rounds, out, rnd, path, x, sol, cand, breakdown, start_cost, effort)
         objective = breakdown.objective
         entered = breakdown.violations["collision"] > 0 or breakdown.violations["no_fly"] > 0
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations,
                             "objective": objective})
         if on_round is not None:
             on_round(rnd, f"round {rnd}: {sol.iterations} IPOPT iterations, weighted cost {objective:.6g}")
-        if entered and time.perf_counter() < deadline:
+        if entered and not effort.exhausted():
             # The solution entered a piece that was not in its segment's slots: solve the round again
             # from the same path with that piece pinned there. Stopping at the best earlier round
             # instead left worlds two rounds short of their optimum (random 2D world 56: 0.22 against 0.19).
@@ -196,13 +196,14 @@ def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, rea
         if best is None or objective < best[0]:
             best = (objective, cand)
         path, x, lam = cand, sol.x, (sol.lam_g, sol.lam_x, sol.chosen)
-        timed_out = time.perf_counter() > deadline
+        stop = effort.exhausted()
+        timed_out = stop is not None
         if improved and not entered and not timed_out and rnd < max_rounds:
             continue
         v = verify(setup.scenario, best[1], world, tolerances)
         if v.ok:
             out.waypoints, out.verification, out.verified = best[1], v, True
-            reason = "time limit reached" if timed_out and improved else f"converged in {rnd} round(s)"
+            reason = f"{stop} reached" if timed_out and improved else f"converged in {rnd} round(s)"
             break
         pinned = rounds.pin(best[1], v)
         out.pinned += pinned
@@ -231,17 +232,17 @@ def _message(out: LoopOutcome, reason: str) -> str:
     return f"IPOPT: verified after {out.rounds} corridor round(s), {out.iterations} iterations ({reason}{notes})"
 
 
-def _regressed(setup: Setup, sol, breakdown, best, deadline: float) -> bool:
+def _regressed(setup: Setup, sol, breakdown, best, effort: Effort) -> bool:
     """Whether a warm 3D round stopped at IPOPT's acceptable level with a clear path above the best round
     (see :func:`_polished`). Not over a heightmap: its bilinear cells put kinks in the ground's ramp, and
     run to tolerance the geodetic example's rounds took 100-300 iterations each, into the time limit."""
     return (setup.scenario.dim == 3 and setup.key.grid is None and best is not None and breakdown.penalty == 0
             and breakdown.objective > best[0] * (1 + REGRESSED)
-            and sol.return_status == "Solved_To_Acceptable_Level" and time.perf_counter() < deadline)
+            and sol.return_status == "Solved_To_Acceptable_Level" and not effort.exhausted())
 
 
 def _polished(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, lam: tuple, sol, cand,
-              breakdown, deadline: float):
+              breakdown, effort: Effort):
     """A warm round solved again from the same start to IPOPT's tolerance; the better of the two.
 
     A warm round that stopped at IPOPT's acceptable level above the best round had stopped a few
@@ -250,7 +251,7 @@ def _polished(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: 
     tolerance too. In 2D the same rule bought 0.2% of cost on the random suite for 49% more iterations,
     so 2D keeps the early stop.
     """
-    alt, alt_path = rounds.solve(out, rnd, path, x, lam, deadline, polish=True)
+    alt, alt_path = rounds.solve(out, rnd, path, x, lam, effort, polish=True)
     out.polished += 1
     if alt.success:
         scored = rounds.setup.cost.evaluate(alt_path)
@@ -260,14 +261,14 @@ def _polished(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: 
 
 
 def _trust_retries(rounds: _Rounds, out: LoopOutcome, rnd: int, path: np.ndarray, x: np.ndarray, sol, cand, breakdown,
-                   start_cost: float, deadline: float):
+                   start_cost: float, effort: Effort):
     """Re-solve a first round that ended above ``start_cost`` inside halving trust boxes around ``path``;
     the first solve that ends below it, else the original one. IPOPT's iterations all count in ``out``."""
     delta = 0.5 * float(np.max(np.abs(cand - path)))
     for _ in range(TRUST_RETRIES):
-        if time.perf_counter() > deadline or delta <= 0:
+        if effort.exhausted() or delta <= 0:
             break
-        alt, alt_path = rounds.solve(out, rnd, path, x, (None, None, None), deadline, trust=delta)
+        alt, alt_path = rounds.solve(out, rnd, path, x, (None, None, None), effort, trust=delta)
         out.retries += 1
         if not alt.success:
             break

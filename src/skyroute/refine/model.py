@@ -54,7 +54,6 @@ Constraints, each in the units a verifier reads:
 
 from __future__ import annotations
 
-import math
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -62,7 +61,7 @@ from typing import Any
 
 import numpy as np
 
-from .deadline import deadline_callback
+from .deadline import Effort, deadline_callback
 from .segment import EPS, block_assembly, segment_functions, terrain_function
 
 _CACHE: OrderedDict[ModelKey, RefineNLP] = OrderedDict()
@@ -137,6 +136,7 @@ class Solution:
     time_s: float
     stats: dict
     chosen: list | None = None  # the pieces in each segment's slots (set by the corridor loop)
+    stopped: str | None = None  # "time limit" or "iteration limit" when the effort ran out in this solve
 
 
 class _Layout:
@@ -209,12 +209,14 @@ class RefineNLP:
 
     def solve(self, x0: np.ndarray, p: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
               ubg: np.ndarray, *, lam_g0: np.ndarray | None = None, lam_x0: np.ndarray | None = None,
-              deadline: float = math.inf, polish: bool = False) -> Solution:
-        """One IPOPT solve from scaled ``x0``; stops at ``deadline`` (``time.perf_counter`` s). Never raises
-        for a solver failure (the status says it). With multipliers ``lam_g0``, ``lam_x0`` (the previous
-        round's) the solve is warm-started (:data:`WARM_OPTIONS`); with ``polish`` it runs to IPOPT's
-        tolerance (:data:`POLISH_OPTIONS`)."""
-        self._callback.deadline = deadline
+              effort: Effort | None = None, polish: bool = False) -> Solution:
+        """One IPOPT solve from scaled ``x0``; stops when ``effort`` runs out (its deadline passes or its
+        iterations are spent; the solve's iterations are charged to it). Never raises for a solver
+        failure (the status says it). With multipliers ``lam_g0``, ``lam_x0`` (the previous round's) the
+        solve is warm-started (:data:`WARM_OPTIONS`); with ``polish`` it runs to IPOPT's tolerance
+        (:data:`POLISH_OPTIONS`)."""
+        effort = effort if effort is not None else Effort()
+        self._callback.reset(effort.deadline, effort.iterations)
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if lam_g0 is not None:
@@ -227,8 +229,10 @@ class RefineNLP:
         status = str(stats.get("return_status", "unknown"))
         success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and bool(np.all(np.isfinite(x)))
         plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
+        iterations = int(stats.get("iter_count", 0))
+        effort.spend(iterations)
         return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
-                        float(sol["f"]), status, success, int(stats.get("iter_count", 0)), elapsed, plain)
+                        float(sol["f"]), status, success, iterations, elapsed, plain, stopped=self._callback.stopped)
 
 
 @dataclass

@@ -5,9 +5,11 @@ lattice optimum's corridor is not always the one whose refined trajectory is che
 per cent dearer on the lattice may refine lower (its corridor is wider, or its turns smooth out). The
 ant colony's population visits such routes; :func:`refine_best` refines the plan's own route, then
 the colony's distinct alternatives (``Plan.alternatives``, distinct by discrete Fréchet distance)
-whose discrete cost is close enough to the plan's to have a chance, within a time budget (0.3 of the
-plan's own refinement by default), and returns the cheapest trajectory that verifies. The plan's own
-refinement is one of the candidates, so the result is never worse than it.
+whose discrete cost is close enough to the plan's to have a chance, within a budget of IPOPT iterations
+(0.3 of the plan's own refinement's by default: a count, not a time, so the result does not depend on the
+host's speed), and returns the cheapest refined trajectory (SUCCESS; a fallback only if no route
+refined). The plan's own refinement is one of the candidates, so the result is never worse than it
+when it succeeded.
 
 Entry point: ``skyroute.refine.multi.refine_best(plan, alternatives=K)`` (``K <= 4`` routes in all).
 """
@@ -25,7 +27,7 @@ from ..core.plan import Plan, Termination
 from ..core.planners import make_planner
 from ..core.planners.routes import distinct_routes
 from .pipeline import refine
-from .result import Trajectory
+from .result import RefineStatus, Trajectory
 
 MAX_ROUTES = 4
 SCREEN = 1.25
@@ -63,13 +65,16 @@ def candidate_routes(plan: Plan, count: int, *, seed: int = 0, planner: str = "a
 
 def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, screen: float = SCREEN,
                 budget: float = BUDGET, planner: str = "aca", first: Trajectory | None = None, **options) -> Trajectory:
-    """The cheapest verified refinement among the plan's route and up to ``alternatives - 1`` distinct others.
+    """The cheapest refinement (SUCCESS) among the plan's route and up to ``alternatives - 1`` distinct others;
+    if none refined, the cheapest verified fallback, as ``refine`` would return it.
 
     ``alternatives``: routes refined at most, the plan's included (1..4; 1 is ``refine(plan)``).
     ``screen``: alternatives whose discrete objective exceeds ``screen`` times the plan's are skipped.
-    ``budget``: the alternatives' refinements together take at most ``budget`` times the plan's own
-    refinement (each gets the time left as its ``time_limit`` and at most ``ALT_ROUNDS`` NLP rounds),
-    so the whole call costs about ``1 + budget`` single refinements plus the colony's run.
+    ``budget``: the alternatives' refinements together take at most ``budget`` times the IPOPT iterations
+    of the plan's own refinement (each gets the iterations left as its ``max_iterations`` and at most
+    ``ALT_ROUNDS`` NLP rounds), so the whole call costs about ``1 + budget`` single refinements plus the
+    colony's run, and the same call returns the same trajectory on any host (a ``time_limit`` in
+    ``options`` still bounds each refinement's wall time, and can cut one short on a slow one).
     ``first``: ``refine(plan, **options)`` when the caller has it already (it is not recomputed).
     ``options`` go to every ``refine`` call. The returned trajectory's ``report.extra["multi"]`` lists
     each route's discrete objective, refined cost, status and time, and which was kept (``chosen``, 0
@@ -85,19 +90,21 @@ def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, sc
         return best  # nothing to compare, or the free straight line: no route is cheaper
     routes = candidate_routes(plan, alternatives, seed=seed, planner=planner)
     limit = screen * plan.cost.objective + 0.02 * per_metre * plan.length
-    allowance = budget * best.report.wall_time_s
-    spent = 0.0
+    allowance = int(math.floor(budget * max(best.report.iterations, 1)))
+    spent = 0
     log = [_entry(routes[0][0], best, best.report.wall_time_s)]
     chosen = 0
     for i, (j, route) in enumerate(routes[1:], start=1):
-        left = min(allowance - spent, options.get("time_limit", math.inf))
-        if j > limit or left <= 0.0:
-            log.append({"objective": j, "refined": None, "status": "SKIPPED", "time_s": 0.0})
+        cap = options.get("max_iterations")
+        left = allowance - spent if cap is None else min(allowance - spent, int(cap))
+        if j > limit or left <= 0:
+            log.append({"objective": j, "refined": None, "status": "SKIPPED", "iterations": 0, "time_s": 0.0})
             continue
         t = time.perf_counter()
         alt = replace(plan, waypoints=route, cost=plan.problem.cost.evaluate(route), alternatives=())
-        traj = refine(alt, **{**options, "time_limit": left, "max_rounds": min(options.get("max_rounds", ALT_ROUNDS), ALT_ROUNDS)})
-        spent += time.perf_counter() - t
+        traj = refine(alt, **{**options, "max_iterations": left,
+                              "max_rounds": min(options.get("max_rounds", ALT_ROUNDS), ALT_ROUNDS)})
+        spent += traj.report.iterations
         log.append(_entry(j, traj, time.perf_counter() - t))
         if _better(traj, best):
             best, chosen = traj, i
@@ -106,12 +113,16 @@ def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, sc
 
 
 def _entry(objective: float, traj: Trajectory, seconds: float) -> dict:
-    return {"objective": objective, "refined": traj.report.cost_after.total, "status": traj.status.value, "time_s": seconds}
+    return {"objective": objective, "refined": traj.report.cost_after.total, "status": traj.status.value,
+            "iterations": traj.report.iterations, "time_s": seconds}
 
 
 def _better(a: Trajectory, b: Trajectory) -> bool:
-    """``a`` is preferable: usable (verified) where ``b`` is not, or both alike and ``a`` cheaper."""
-    ok_a, ok_b = bool(a), bool(b)
-    if ok_a != ok_b:
-        return ok_a
+    """``a`` is preferable: a refined trajectory (SUCCESS) where ``b`` is a fallback or unusable, usable
+    (verified) where ``b`` is not, or both alike and ``a`` cheaper. A cheaper fallback (an alternative
+    whose refinement ran out of budget) does not replace a refined trajectory: the status returned would
+    then say the refinement failed when it did not."""
+    rank_a, rank_b = (a.status is RefineStatus.SUCCESS, bool(a)), (b.status is RefineStatus.SUCCESS, bool(b))
+    if rank_a != rank_b:
+        return rank_a > rank_b
     return a.report.cost_after.total < b.report.cost_after.total - 1e-12

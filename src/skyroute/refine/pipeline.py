@@ -21,6 +21,7 @@ from ..core.plan import Plan
 from ..core.polyline import path_length
 from ..core.scenario import Scenario
 from ..errors import InfeasibleError, SolverError
+from .deadline import Effort
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
 from .result import STAGE_FALLBACK, RefineStatus, SolveReport, StageRecord, Trajectory, timestamps
 from .verify import Tolerances, climb_angles_deg, course_deg, verify
@@ -53,11 +54,13 @@ _OPTIONS = {
     "n_waypoints": Interval(int, 3, closed="left", allow_none=True),
     "max_rounds": Interval(int, 1, closed="left"),
     "margin": Interval(float, 0, closed="left", allow_none=True, finite=True),
+    "max_iterations": Interval(int, 0, closed="left", allow_none=True),
 }
 
 
-def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple[str, ...]:
-    given = {"time_limit": time_limit, "n_waypoints": n_waypoints, "max_rounds": max_rounds, "margin": margin}
+def _check_options(n_waypoints, stages, max_rounds, margin, time_limit, max_iterations=None) -> tuple[str, ...]:
+    given = {"time_limit": time_limit, "n_waypoints": n_waypoints, "max_rounds": max_rounds, "margin": margin,
+             "max_iterations": max_iterations}
     for name, constraint in _OPTIONS.items():
         check_option("refine", name, given[name], constraint)
     stages = tuple(stages)
@@ -71,12 +74,13 @@ def _check_options(n_waypoints, stages, max_rounds, margin, time_limit) -> tuple
 
 
 def check_options(*, n_waypoints: int | None = None, stages=STAGES, max_rounds: int = MAX_ROUNDS,
-                  margin: float | None = None, time_limit: float = TIME_LIMIT_S, **_other) -> None:
+                  margin: float | None = None, time_limit: float = TIME_LIMIT_S, max_iterations: int | None = None,
+                  **_other) -> None:
     """Raise ValueError for an out-of-range option of :func:`refine`, before anything is built.
 
     Options not checked here (``ipopt_options``, ``tolerances``, ...) are accepted as given.
     """
-    _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
+    _check_options(n_waypoints, stages, max_rounds, margin, time_limit, max_iterations)
 
 
 def precheck(scenario: Scenario, l_min: float) -> str | None:
@@ -118,7 +122,7 @@ def precheck(scenario: Scenario, l_min: float) -> str | None:
 def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...] = STAGES,
            ipopt_options: dict | None = None, cold_start: bool = False, max_rounds: int = MAX_ROUNDS,
            margin: float | None = None, tolerances: Tolerances | None = None, time_limit: float = TIME_LIMIT_S,
-           progress=None) -> Trajectory:
+           max_iterations: int | None = None, progress=None) -> Trajectory:
     """Refine a discrete plan into a verified, flyable trajectory.
 
     Parameters
@@ -145,6 +149,10 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     time_limit : float, s
         Wall-time budget of the whole call, model build included; when it runs out the best verified
         stage so far is returned (a FALLBACK_* status whose message says so).
+    max_iterations : int, optional
+        IPOPT iterations allowed over the whole NLP stage (all rounds and starts). Unlike
+        ``time_limit`` it is deterministic: the same call stops at the same iterate on any host. When
+        it runs out, the best verified round or stage is returned as with the time limit.
     progress : callable, optional
         ``progress(stage, message)`` is called as the stages run (the CLI shows it).
 
@@ -163,7 +171,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         An option is out of range.
     """
     t_start = time.perf_counter()
-    stages = _check_options(n_waypoints, stages, max_rounds, margin, time_limit)
+    stages = _check_options(n_waypoints, stages, max_rounds, margin, time_limit, max_iterations)
     problem = getattr(plan, "problem", None)
     if problem is None:
         raise SolverError("the plan has no problem attached (scenario, world, cost); plan it with skyroute.plan()")
@@ -173,7 +181,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
                               f"plan with a finer resolution, or pass cold_start=True")
     scenario = problem.scenario
     run = _Run(problem, default_margin(scenario) if margin is None else float(margin), tolerances or Tolerances(),
-               t_start + float(time_limit), progress)
+               Effort(t_start + float(time_limit), math.inf if max_iterations is None else int(max_iterations)), progress)
     if has_path:
         run.record("discrete", plan.waypoints, f"{plan.planner} plan")
     cost_before = run.records[0].cost if run.records else run.cost.evaluate(straight_line(scenario, 2))
@@ -227,11 +235,11 @@ class _NlpOutcome:
 
 
 class _Run:
-    """One ``refine`` call's context: the problem, margin, tolerances, deadline and the stage records."""
+    """One ``refine`` call's context: the problem, margin, tolerances, effort left and the stage records."""
 
-    def __init__(self, problem, margin: float, tol: Tolerances, deadline: float, progress):
+    def __init__(self, problem, margin: float, tol: Tolerances, effort: Effort, progress):
         self.scenario, self.world, self.cost = problem.scenario, problem.world, problem.cost
-        self.margin, self.tol, self.deadline, self.progress = margin, tol, deadline, progress
+        self.margin, self.tol, self.effort, self.progress = margin, tol, effort, progress
         self.records: list[StageRecord] = []
 
     def record(self, name: str, path, message: str = "", t0: float | None = None) -> StageRecord:
@@ -295,7 +303,7 @@ class _Run:
         def run(path, what, polish=False):
             _progress(self.progress, "nlp", f"from {what}")
             try:
-                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, deadline=self.deadline,
+                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, effort=self.effort,
                                 tolerances=self.tol, on_round=lambda r, msg: _progress(self.progress, "nlp", msg),
                                 polish=polish)
             except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
@@ -303,7 +311,7 @@ class _Run:
 
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.deadline)
+        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.effort)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
@@ -320,7 +328,7 @@ class _Run:
                            rounds, extra)
 
 
-def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, deadline: float):
+def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, effort: Effort):
     """The loop from ``start_path``; again from ``second``, then polished (to IPOPT's tolerance), while the
     result is unverified or above ``plan_cost``. Returns the best verified outcome (else the first), its
     cost breakdown, and the iterations, solve time (s) and rounds of all starts."""
@@ -339,13 +347,13 @@ def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_c
             alt.build_s, alt.built = best[0].build_s, best[0].built
             best[:] = [alt, scored]
 
-    if second is not None and time.perf_counter() < deadline and (not out.verified or best[1].objective > plan_cost):
+    if second is not None and not effort.exhausted() and (not out.verified or best[1].objective > plan_cost):
         # The NLP is local: pruning and smoothing can move its start out of the basin the plan's
         # weights chose (a route kept off the obstacles' ramps). A second start, the plan itself
         # resampled evenly, stays in that basin.
         attempt(second, "the plan resampled evenly (second start)", "second start: the plan resampled evenly")
     early = any(h["status"] == "Solved_To_Acceptable_Level" for h in best[0].history)
-    if early and best[1].objective > plan_cost and time.perf_counter() < deadline:
+    if early and best[1].objective > plan_cost and not effort.exhausted():
         # Above the plan after IPOPT stopped at its acceptable level: from a saddle of the objective
         # (a straight plan) the early stop can land on the way down, above the plan. Once more from the
         # smoothed plan, the cold solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
