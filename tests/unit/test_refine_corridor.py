@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -171,6 +172,14 @@ def test_cli_time_limit_zero_is_one_line_and_exit_2(tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--time-limit" in lines[0]
+
+
+def test_cli_max_iterations_bounds_the_refinement(tmp_path):
+    proc = run_cli("plan", EXAMPLES / "paper_2d.toml", "--refine", "--max-iterations", "10", "--out", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((tmp_path / "trajectory.json").read_text())
+    assert data["solve"]["iterations"] == 10 and "iteration limit" in data["message"]
+    assert data["status"].startswith("FALLBACK_")
 
 
 def test_sphere_and_cone_planes_in_3d():

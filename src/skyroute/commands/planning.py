@@ -87,6 +87,8 @@ def plan(
     weights: Path | None = typer.Option(None, help="AHP judgments file giving the seven weights"),
     refine: bool = typer.Option(False, "--refine", help="refine the plan into a verified trajectory"),
     time_limit: float = typer.Option(10.0, "--time-limit", help="wall-time budget of refinement (s), model build included"),
+    max_iterations: int | None = typer.Option(None, "--max-iterations", min=0, max=10_000_000,
+                                              help="IPOPT iterations allowed to refinement (deterministic, unlike --time-limit)"),
     out: Path = typer.Option(Path("out"), help="output folder"),
     plot: bool = typer.Option(False, "--plot", help="write PNG figures"),
     max_lattice_points: int | None = typer.Option(None, "--max-lattice-points", min=1, help=MAX_POINTS_HELP),
@@ -133,7 +135,7 @@ def plan(
     if not result:
         raise typer.Exit(EXIT_NO_PATH)
     if refine:
-        _refine_and_write(result, scenario, file, time_limit, out, plot)
+        _refine_and_write(result, scenario, file, time_limit, out, plot, max_iterations)
 
 
 def _run_planner(scenario, problem, planner: str, params: dict, iterations: int | None, seed: int | None):
@@ -153,13 +155,14 @@ def _run_planner(scenario, problem, planner: str, params: dict, iterations: int 
     return result
 
 
-def _refine_and_write(result, scenario, file: Path, time_limit: float, out: Path, plot: bool) -> None:
+def _refine_and_write(result, scenario, file: Path, time_limit: float, out: Path, plot: bool,
+                      max_iterations: int | None = None) -> None:
     """``--refine``: the trajectory, its JSON (and figures); exit 1 when no verified trajectory came of it."""
     from ..cli_tools import DelayedStatus
     from ..refine import refine as do_refine
 
     with DelayedStatus(err_console, "refining...") as status:
-        traj = do_refine(result, time_limit=time_limit,
+        traj = do_refine(result, time_limit=time_limit, max_iterations=max_iterations,
                          progress=lambda stage, msg: status.update(f"refining ({stage}): {msg}"))
     tdata = traj.to_dict()
     tdata["scenario_file"] = str(Path(file).resolve())
