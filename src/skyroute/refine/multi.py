@@ -5,9 +5,9 @@ lattice optimum's corridor is not always the one whose refined trajectory is che
 per cent dearer on the lattice may refine lower (its corridor is wider, or its turns smooth out). The
 ant colony's population visits such routes; :func:`refine_best` refines the plan's own route, then
 the colony's distinct alternatives (``Plan.alternatives``, distinct by discrete Fréchet distance)
-whose discrete cost is close enough to the plan's to have a chance, within a budget of IPOPT iterations
-(0.3 of the plan's own refinement's by default: a count, not a time, so the result does not depend on the
-host's speed), and returns the cheapest refined trajectory (SUCCESS; a fallback only if no route
+whose discrete cost is close enough to the plan's to have a chance, within a budget of IPOPT
+iterations (as many as the plan's own refinement took, by default: a count, not a time, so the result
+does not depend on the host's speed), and returns the cheapest refined trajectory (SUCCESS; a fallback only if no route
 refined). The plan's own refinement is one of the candidates, so the result is never worse than it
 when it succeeded.
 
@@ -35,7 +35,11 @@ SCREEN = 1.25
 (plus 2% of the objective per metre of straight flight, for worlds whose optimum is near 0): each
 refinement is a full NLP solve, and the cheapest lattice routes are tried first."""
 COLONY_ITERATIONS = 20
-BUDGET = 0.3
+BUDGET = 1.0
+"""The alternatives' IPOPT iterations together, as a multiple of the plan's own refinement's. On the colony
+suite's 20 random 2D worlds: 0.3 refined at most one alternative per world and none ended cheaper; 1.0
+found a cheaper route on 4 (up to 24%) at a median 1.8 x the single route's time; 3.0 on 7 at about the
+same median (most worlds have at most two routes within ``SCREEN``)."""
 ALT_ROUNDS = 2
 """NLP rounds of an alternative's refinement: for four alternatives on two random 2D worlds, two rounds
 reached the full solve's cost in three cases (and 6% above it in the fourth), in less time."""
