@@ -5,6 +5,12 @@
 prints one JSON line. The first call includes everything a CLI user waits for inside ``refine``
 (importing CasADi and OSQP, building the model, the corridor rounds, verification); the re-solve
 repeats the call in the same process (the model is cached), which no first call ever sees.
+
+The suite gives each world an empty kernel cache (``SKYROUTE_CACHE_DIR``), so the first call is a new
+user's: the model's compiled kernels (:mod:`skyroute.refine.kernels`) are compiled in the background
+meanwhile and used only if they appear before a later round. The re-solve waits for that compile first
+(a warm process has them). ``{"first_only": true}`` measures the first call alone, for the run of a
+second fresh process on the same cache (a returning user: the kernels load at once).
 """
 
 from __future__ import annotations
@@ -47,9 +53,22 @@ def main(spec: dict) -> dict:
            "planner": plan.planner, "plan status": plan.status.value}
     if not plan:
         return row | {"status": "NO_PLAN"}
+    import importlib
+
+    from skyroute.refine import kernels
+
+    models = importlib.import_module("skyroute.refine.model")._CACHE
     t, c = time.perf_counter(), time.process_time()
     traj = skyroute.refine(plan)
     first, first_cpu = time.perf_counter() - t, time.process_time() - c
+    first_compiled = all(m.compiled for m in models.values())
+    if spec.get("first_only"):
+        return row | {"status": traj.report.status.value, "first call s": round(first, 4),
+                      "first call cpu s": round(first_cpu, 4), "compiled": first_compiled,
+                      "iterations": traj.report.iterations}
+    t = time.perf_counter()
+    kernels.wait()
+    compile_wait = time.perf_counter() - t
     t, c = time.perf_counter(), time.process_time()
     again = skyroute.refine(plan)
     resolve, resolve_cpu = time.perf_counter() - t, time.process_time() - c
@@ -62,6 +81,8 @@ def main(spec: dict) -> dict:
         "status": rep.status.value, "success": rep.status.value == "SUCCESS" and traj.verification.ok,
         "usable": bool(traj) and traj.verification.ok, "first call s": round(first, 4), "first call cpu s": round(first_cpu, 4),
         "re-solve s": round(resolve, 4), "re-solve cpu s": round(resolve_cpu, 4), "re-solve status": again.status.value,
+        "first call compiled": first_compiled, "re-solve compiled": all(m.compiled for m in models.values()),
+        "compile wait s": round(compile_wait, 4), "re-solve iterations": again.report.iterations,
         "build s": round(float(rep.extra.get("build_s", 0.0)), 4), "iterations": rep.iterations, "rounds": rep.rounds,
         "N": len(traj.waypoints), "cost before": round(rep.cost_before.objective, 6),
         "cost after": round(rep.cost_after.objective, 6), "plan length": round(plan.length, 4),

@@ -123,18 +123,34 @@ def _specs(quick: bool) -> list[dict]:
 
 
 def _fresh(spec: dict) -> dict:
-    """Run one spec in a fresh interpreter (what a CLI user meets), returning its row."""
+    """Run one spec in a fresh interpreter with an empty kernel cache (what a new user meets), then the
+    first call once more in another fresh interpreter on the cache the first one filled (a returning
+    user); returns the first run's row with the second's first call as ``first call, kernels cached s``."""
     import json
+    import os
     import subprocess
     import sys
+    import tempfile
 
     root = Path(__file__).resolve().parent.parent
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.refine_worker", json.dumps(spec)], cwd=root,
-                          capture_output=True, text=True, timeout=600)
-    if proc.returncode != 0:
-        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
-        return {"world": spec["world"], "weights": spec["weights"], "status": "ERROR", "message": tail[:160]}
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    def worker(spec: dict, cache: str) -> dict:
+        env = {**os.environ, "SKYROUTE_CACHE_DIR": cache}
+        env.pop("SKYROUTE_KERNELS", None)
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.refine_worker", json.dumps(spec)], cwd=root,
+                              capture_output=True, text=True, timeout=600, env=env)
+        if proc.returncode != 0:
+            tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+            return {"world": spec["world"], "weights": spec["weights"], "status": "ERROR", "message": tail[:160]}
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    with tempfile.TemporaryDirectory(prefix="skyroute-kernels-") as cache:
+        row = worker(spec, cache)
+        if row.get("status") not in ("ERROR", "NO_PLAN"):
+            again = worker({**spec, "first_only": True}, cache)
+            row["first call, kernels cached s"] = again.get("first call s")
+            row["kernels cached compiled"] = again.get("compiled")
+    return row
 
 
 def _median(values):
@@ -167,6 +183,8 @@ def run(quick: bool = False) -> dict:
     f3 = [r["first call s"] for r in ok if r["dim"] == 3]
     r2 = [r["re-solve s"] for r in ok if r["dim"] == 2]
     r3 = [r["re-solve s"] for r in ok if r["dim"] == 3]
+    c2 = [r["first call, kernels cached s"] for r in ok if r["dim"] == 2 and r.get("first call, kernels cached s")]
+    c3 = [r["first call, kernels cached s"] for r in ok if r["dim"] == 3 and r.get("first call, kernels cached s")]
     worse = [r["world"] for r in rows if "first call s" in r and r["status"] == "SUCCESS" and r.get("plan verified")
              and r["cost after"] > r["cost before"] * (1 + 1e-9)]
     unsafe = [r["world"] for r in rows if r.get("usable") is False and r.get("status") in ("SUCCESS",)]
@@ -196,7 +214,13 @@ def run(quick: bool = False) -> dict:
                      f"first call median {_median([r['first call s'] for r in prisms if 'first call s' in r]):.2f} s",
          "met": rate(prisms) >= 0.98},
         {"target": "re-solve in a warm process: median <= 0.1 s 2D, <= 0.3 s 3D",
-         "measured": f"2D {_median(r2):.2f} s, 3D {_median(r3):.2f} s", "met": _median(r2) <= 0.1 and _median(r3) <= 0.3},
+         "measured": f"2D {_median(r2):.2f} s, 3D {_median(r3):.2f} s (compiled kernels in "
+                     f"{sum(bool(r.get('re-solve compiled')) for r in ok)} of {len(ok)})",
+         "met": _median(r2) <= 0.1 and _median(r3) <= 0.3},
+        {"target": "first call, kernels cached (a second fresh process; not an issue target): reported",
+         "measured": f"2D median {_median(c2):.2f} s, worst {max(c2, default=float('nan')):.2f} s; "
+                     f"3D median {_median(c3):.2f} s, worst {max(c3, default=float('nan')):.2f} s",
+         "met": bool(c2) and bool(c3)},
         {"target": "refined weighted cost <= the discrete plan's whenever SUCCESS and the plan verifies (else a labelled fallback)",
          "measured": f"{len(worse)} SUCCESS above the plan", "met": not worse},
         {"target": "length-only: refined <= 1.005 x visibility optimum on >= 90% of random 2D worlds",
@@ -205,7 +229,9 @@ def run(quick: bool = False) -> dict:
          "measured": ", ".join(f"{k} {v:.5f}" for k, v in paper_len.items()),
          "met": bool(paper_len) and all(v <= 1.002 for v in paper_len.values())},
     ]
-    return {"description": __doc__.strip().splitlines()[0] + " Every row is a fresh process: `first call` is the "
-            "first refine() (CasADi/OSQP import, model build, corridor rounds, verification); `re-solve` repeats it "
-            "with the model cached.", "targets": targets,
+    return {"description": __doc__.strip().splitlines()[0] + " Every row is a fresh process with an empty kernel "
+            "cache: `first call` is the first refine() (CasADi/OSQP import, model build, corridor rounds, "
+            "verification; the compiled kernels are built in the background meanwhile); `re-solve` repeats it with "
+            "the model cached, after that compile finished; `first call, kernels cached` is the first call in a "
+            "second fresh process on the same cache.", "targets": targets,
             "tables": {"refinement per world": rows, "length vs visibility optimum (2D, length-only)": lengths}}

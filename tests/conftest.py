@@ -32,6 +32,10 @@ settings.register_profile("default", max_examples=25, deadline=None,
 settings.register_profile("thorough", max_examples=500, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+# Refinement's compiled kernels compute bit for bit what CasADi's virtual machine computes
+# (tests/unit/test_refine_kernels.py); the rest of the suite runs on the virtual machine, so that it
+# neither starts a compiler in the background per model structure nor writes to the user's cache.
+os.environ.setdefault("SKYROUTE_KERNELS", "off")
 
 
 def example(name: str):

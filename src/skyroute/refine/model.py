@@ -61,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from .deadline import Effort, deadline_callback
 from .segment import EPS, block_assembly, segment_functions, terrain_function
 
@@ -172,20 +173,42 @@ class RefineNLP:
         self.parameters = v.par
         J, seg_args = _objective(ca, key, v)
         self.rows, gvec, n_alt = _constraints(ca, key, v)
-        grad_f, jac_g, hess_lag, self._g = _derivatives(ca, key, v, J, gvec, seg_args, self.rows, n_alt)
+        jac_g, self._g, rest = _constraint_derivatives(ca, key, v, gvec, self.rows, n_alt)
         opts = dict(IPOPT_DEFAULTS)
         opts.update(dict(key.ipopt))
         self.ipopt_options = opts
         self._callback = deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
         self._nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
-        self._common_opts = {"print_time": False, "error_on_fail": False, "grad_f": grad_f, "jac_g": jac_g,
-                             "hess_lag": hess_lag, "iteration_callback": self._callback}
-        self._solvers: dict[tuple[bool, bool], Any] = {}
+        # lam_p is never read; computing it would make CasADi differentiate the objective's segment
+        # functions, which compiled kernels cannot be.
+        self._common_opts = {"print_time": False, "error_on_fail": False, "calc_lam_p": False, "jac_g": jac_g,
+                             "iteration_callback": self._callback}
+        self._objective_parts = (ca, key, v, J, seg_args, self.rows, n_alt, rest)
+        self._kernels = kernels.start(ca, v.fns)
+        compiled = self._kernels.ready() if self._kernels is not None else None
+        self._use(compiled or v.fns, compiled is not None)
         for warm in (False, True):
             self._solver_for(warm, False)
         self.n_variables = int(v.xvec.numel())
         self.n_constraints = int(gvec.numel())
         self.build_s = time.perf_counter() - t0
+
+    def _use(self, fns, compiled: bool) -> None:
+        """Derive IPOPT's gradient and Hessian from the segment functions ``fns``; drop solvers made before."""
+        ca, key, v, J, seg_args, rows, n_alt, rest = self._objective_parts
+        grad_f, hess_lag = _objective_derivatives(ca, key, v, J, fns, seg_args, rows, n_alt, rest)
+        self._common_opts.update(grad_f=grad_f, hess_lag=hess_lag)
+        self._solvers: dict[tuple[bool, bool], Any] = {}
+        self.compiled = compiled
+
+    def _switch_if_compiled(self) -> None:
+        """Move to the compiled kernels once their library exists (see :mod:`.kernels`): a few ms, once."""
+        if self._kernels is not None and not self.compiled:
+            compiled = self._kernels.ready()
+            if compiled is not None:
+                self._use(compiled, True)
+            elif not self._kernels.pending():
+                self._kernels = None  # no library and nothing compiling it (the compile failed): stop asking
 
     def _solver_for(self, warm: bool, polish: bool):
         """The nlpsol for a cold or warm start, stopping at IPOPT's acceptable level or (``polish``) only at
@@ -216,6 +239,7 @@ class RefineNLP:
         solve is warm-started (:data:`WARM_OPTIONS`); with ``polish`` it runs to IPOPT's tolerance
         (:data:`POLISH_OPTIONS`)."""
         effort = effort if effort is not None else Effort()
+        self._switch_if_compiled()
         self._callback.reset(effort.deadline, effort.iterations)
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
@@ -341,37 +365,46 @@ def _constraints(ca, key: ModelKey, v: _Symbols):
     return rows, ca.vertcat(*g), n_alt
 
 
-def _derivatives(ca, key: ModelKey, v: _Symbols, J, gvec, seg_args, rows: _Layout, n_alt: int):
-    """``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l`` (upper triangle) for IPOPT, and ``g`` for residuals."""
-    dim, n, m = key.dim, key.n, key.n - 1
-    S, coef = v.sym["scale"], v.sym["coef"]
+def _constraint_derivatives(ca, key: ModelKey, v: _Symbols, gvec, rows: _Layout, n_alt: int):
+    """``nlp_jac_g``, ``g`` for residuals, and the Lagrangian Hessian's part that is not per segment:
+    ``(lam_f, lam_g, H_rest)`` with ``H_rest`` the expanded Hessian of the nonlinear rows (upper triangle)."""
     xvec, P = v.xvec, v.P
     # Constraints: expanded (cheap), with their Jacobian.
     xs, ps = ca.SX.sym("x", xvec.numel()), ca.SX.sym("p", P.numel())
     g_sx = ca.Function("g", [xvec, P], [gvec]).expand()(xs, ps)
     jac_g = ca.Function("nlp_jac_g", [xs, ps], [g_sx, ca.jacobian(g_sx, xs)])
-    # Objective gradient: each segment's (a, b) gradient (m) added into its interior waypoints (scaled):
-    # waypoint j gets segment j's a-part and segment j - 1's b-part.
-    G = v.fns.grad.map(m, "serial")(*seg_args)
-    GX = G[:dim, 1:] + G[dim:, :-1]
-    grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
-    # Lagrangian Hessian: the segment blocks (cost and sampled altitude rows; the plane rows are affine),
-    # plus the expanded Hessian of the nonlinear rows that are not per-segment.
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", gvec.numel())
-    lam_alt = ca.MX(0, m)
-    if n_alt:
-        alt = rows.slices["altitude"]
-        lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
-    HS = v.fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
-    sp_seg, assemble = block_assembly(dim, n, xvec.numel())
-    H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
     keep = [i for name, sl in rows.slices.items() if not name.startswith("planes") for i in range(sl.start, sl.stop)
             if not (name == "altitude" and i >= sl.start + n_alt)]
     lr = ca.SX.sym("lam", len(keep))
     rest_sx = ca.Function("g_rest", [xvec, P], [gvec[keep]]).expand()(xs, ps)
     h_rest = ca.Function("h_rest", [xs, ps, lr], [ca.triu(ca.hessian(ca.dot(lr, rest_sx), xs)[0])])
-    hess_lag = ca.Function("nlp_hess_l", [xvec, P, lam_f, lam_g], [H + h_rest(xvec, P, lam_g[keep])])
-    return grad_f, jac_g, hess_lag, ca.Function("g", [xs, ps], [g_sx])
+    return jac_g, ca.Function("g", [xs, ps], [g_sx]), (lam_f, lam_g, h_rest(xvec, P, lam_g[keep]))
+
+
+def _objective_derivatives(ca, key: ModelKey, v: _Symbols, J, fns, seg_args, rows: _Layout, n_alt: int, rest):
+    """``nlp_grad_f`` and ``nlp_hess_l`` (upper triangle) for IPOPT from the segment functions ``fns`` (the
+    SX ones, or their compiled :mod:`.kernels`), with ``rest`` from :func:`_constraint_derivatives`."""
+    dim, n, m = key.dim, key.n, key.n - 1
+    S, coef = v.sym["scale"], v.sym["coef"]
+    xvec, P = v.xvec, v.P
+    # Objective gradient: each segment's (a, b) gradient (m) added into its interior waypoints (scaled):
+    # waypoint j gets segment j's a-part and segment j - 1's b-part.
+    G = fns.grad.map(m, "serial")(*seg_args)
+    GX = G[:dim, 1:] + G[dim:, :-1]
+    grad_f = ca.Function("nlp_grad_f", [xvec, P], [J, ca.vertcat(ca.vec(GX) * S, coef[1] * ca.MX.ones(n - 2))])
+    # Lagrangian Hessian: the segment blocks (cost and sampled altitude rows; the plane rows are affine),
+    # plus the expanded Hessian of the nonlinear rows that are not per-segment.
+    lam_f, lam_g, h_rest = rest
+    lam_alt = ca.MX(0, m)
+    if n_alt:
+        alt = rows.slices["altitude"]
+        lam_alt = ca.reshape(lam_g[alt.start + n_alt : alt.stop], key.samples, m)
+    HS = fns.hess.map(m, "serial")(*seg_args, ca.repmat(lam_f, 1, m), lam_alt)
+    sp_seg, assemble = block_assembly(dim, n, xvec.numel())
+    H = ca.MX(sp_seg, ca.mtimes(assemble, ca.vec(HS))) * S**2
+    hess_lag = ca.Function("nlp_hess_l", [xvec, P, lam_f, lam_g], [H + h_rest])
+    return grad_f, hess_lag
 
 
 def is_cached(key: ModelKey) -> bool:
