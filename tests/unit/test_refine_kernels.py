@@ -46,13 +46,13 @@ def enabled(tmp_path, monkeypatch):
 @pytest.mark.parametrize("key", KEYS, ids=["2d-threat", "3d-hills", "3d-heightmap"])
 def test_compiled_blocks_equal_the_virtual_machine_bit_for_bit(key, enabled):
     fns = segment_functions(ca, key)
-    k = kernels.start(ca, fns)
+    k = kernels.start(ca, fns, key)
     assert k is not None and kernels.wait(120.0)
     compiled = k.ready()
     assert compiled is not None and (enabled / "kernels" / f"{k.digest}.so").exists()
-    assert not list((enabled / "kernels").glob("*.c"))  # the source is removed once compiled
+    assert not [p for p in (enabled / "kernels").iterdir() if p.suffix != ".so"]  # job and source removed
     rng = np.random.default_rng(5)
-    for name in ("grad", "hess"):
+    for name in ("cost", "grad", "hess"):
         vm, cc = getattr(fns, name), getattr(compiled, name)
         for _ in range(20):
             args = [rng.normal(scale=rng.choice([0.1, 1.0, 30.0]), size=vm.size_in(i)) for i in range(vm.n_in())]
@@ -82,14 +82,14 @@ def test_without_kernels_nothing_is_compiled_or_written(tmp_path, monkeypatch):
     monkeypatch.setenv("SKYROUTE_KERNELS", "off")
     monkeypatch.setenv("SKYROUTE_CACHE_DIR", str(tmp_path))
     assert kernels.compiler() is None
-    assert kernels.start(ca, segment_functions(ca, KEYS[0])) is None
+    assert kernels.start(ca, segment_functions(ca, KEYS[0]), KEYS[0]) is None
     assert not RefineNLP(KEYS[0]).compiled and not any(tmp_path.iterdir())
 
 
 def test_a_compiler_that_fails_leaves_a_marker_and_the_virtual_machine(enabled, monkeypatch):
     monkeypatch.setenv("CC", "false")  # runs, exits 1
     fns = segment_functions(ca, KEYS[0])
-    k = kernels.start(ca, fns)
+    k = kernels.start(ca, fns, KEYS[0])
     assert kernels.wait(60.0) and k.ready() is None and not k.pending()
     assert (enabled / "kernels" / f"{k.digest}.failed").exists()
     model = RefineNLP(KEYS[0])

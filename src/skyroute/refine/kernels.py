@@ -1,22 +1,25 @@
-"""Compiled segment kernels: the NLP's per-segment gradient and Hessian blocks as C, built in the background.
+"""Compiled segment kernels: the NLP's per-segment cost, gradient and Hessian as C, built in the background.
 
 CasADi's virtual machine evaluates the per-segment SX functions (:mod:`.segment`) at 10-25 ns an
 instruction; they are most of the function time of an IPOPT iteration. Compiled by the system's C
-compiler, the gradient and Hessian blocks run 4-8 times faster (a 2D Hessian block: 27 us -> 3.4 us).
-A compile takes about a second of ``cc`` per model structure, so it never holds up a solve: the model
-starts on the virtual machine, the compiler runs as a background process, and the model switches to the
-library at the first solve after it appeared (a later corridor round, or the next ``refine``). Libraries
-are kept on disk, named by a hash of their source, so a later process loads one at once.
+compiler, they run 3-8 times faster (a 2D Hessian block: 27 us -> 3.4 us, a cost 5.5 us -> 2 us).
+Generating and compiling them takes about a second per model structure, so it never holds up a solve:
+the model starts on the virtual machine, a background process (``python -m skyroute.refine.kernels``)
+rebuilds the same segment functions, generates their C and compiles it, and the model switches to the
+library at the first solve after it appeared (a later corridor round, or the next ``refine``). The
+library is kept on disk under a digest of the structure, the code that builds the functions and the
+toolchain, so a later process loads it at once. The process that starts a build does no code
+generation itself (it would add 20-30 ms to a first call).
 
 The code is compiled at ``-O1`` without floating-point contraction (``-ffp-contract=off``) or fast-math: it
 computes bit for bit what the virtual machine computes (the same operations in the same order, the same
 libm), so a refinement's iterates, iteration count and result do not depend on whether or when the switch
-happened. ``tests/unit/test_refine_kernels.py`` checks that equality on every model structure it builds.
+happened. ``tests/unit/test_refine_kernels.py`` checks that equality.
 
-The objective's value stays on the virtual machine: IPOPT's CasADi interface differentiates it once when a
-solver is created, which an external function cannot be.
+IPOPT's CasADi interface differentiates the objective once when a solver is created; the library therefore
+also holds the cost's Jacobian (``jac_segment_cost``), through which CasADi differentiates the external.
 
-``SKYROUTE_KERNELS=off`` turns this off (no compiler is ever started); ``SKYROUTE_CACHE_DIR`` moves the
+``SKYROUTE_KERNELS=off`` turns this off (no build is ever started); ``SKYROUTE_CACHE_DIR`` moves the
 libraries (default ``$XDG_CACHE_HOME/skyroute`` or ``~/.cache/skyroute``). Without a C compiler on the
 ``PATH`` (``$CC``, else ``cc``, ``gcc``, ``clang``) the virtual machine is used throughout.
 """
@@ -24,25 +27,20 @@ libraries (default ``$XDG_CACHE_HOME/skyroute`` or ``~/.cache/skyroute``). Witho
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import sys
 import time
+from dataclasses import asdict, replace
 from pathlib import Path
 
 FLAGS = ("-O1", "-ffp-contract=off", "-fno-fast-math", "-fPIC", "-shared")
-_BUILDS: dict[str, subprocess.Popen] = {}  # digest -> this process's running compile
-_FINISH = (
-    "import os, subprocess, sys\n"
-    "cmd, tmp, lib, src, failed = sys.argv[1:-4], *sys.argv[-4:]\n"
-    "ok = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0\n"
-    "os.replace(tmp, lib) if ok else open(failed, 'w').close()\n"
-    "os.path.exists(src) and os.remove(src)\n"
-)
-"""The background job: compile, then move the library into place (atomic, so a concurrent process never
-loads half a file) or leave a marker that this source does not compile (no retry on every run). It runs in
-its own session, so it finishes (and the cache fills) even when the process that started it exits first."""
+NAMES = ("segment_cost", "segment_grad", "segment_hess")
+_SOURCES = ("segment.py", "ramps.py", "kernels.py")
+"""The modules whose code decides the generated C: part of the digest, so an edited one builds anew."""
+_BUILDS: dict[str, subprocess.Popen] = {}  # digest -> this process's running build
 
 
 def enabled() -> bool:
@@ -68,17 +66,30 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "skyroute" / "kernels"
 
 
+def _structure(key) -> dict:
+    """What of a ModelKey the segment functions depend on (not N, not the IPOPT options)."""
+    d = asdict(key)
+    return {k: d[k] for k in ("dim", "slots", "samples", "threats", "hills", "grid")}
+
+
+def _digest(structure: dict, cc: str) -> str:
+    import casadi
+
+    h = hashlib.sha256(json.dumps(structure, sort_keys=True).encode())
+    here = Path(__file__).resolve().parent
+    for name in _SOURCES:
+        h.update((here / name).read_bytes())
+    h.update("\n".join([cc, " ".join(FLAGS), casadi.__version__, sys.platform, sys.version]).encode())
+    return h.hexdigest()[:24]
+
+
 class Kernels:
     """The compiled ``grad`` and ``hess`` of one structure's segment functions, once their library exists."""
 
-    def __init__(self, ca, fns, cc: str):
+    def __init__(self, ca, fns, key, cc: str):
         self._ca, self._fns = ca, fns
-        cg = ca.CodeGenerator("skyroute_kernels.c", {"with_header": False})
-        cg.add(fns.grad)
-        cg.add(fns.hess)
-        source = cg.dump()
-        tag = "\n".join([source, cc, " ".join(FLAGS), ca.__version__, sys.platform])
-        self.digest = hashlib.sha256(tag.encode()).hexdigest()[:24]
+        structure = _structure(key)
+        self.digest = _digest(structure, cc)
         folder = cache_dir()
         self.library = folder / f"{self.digest}.so"
         self._failed = folder / f"{self.digest}.failed"
@@ -86,18 +97,17 @@ class Kernels:
             return
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            src = folder / f"{self.digest}.{os.getpid()}.c"
-            tmp = folder / f"{self.digest}.{os.getpid()}.so.tmp"
-            src.write_text(source)
-            cmd = [cc, *FLAGS, str(src), "-o", str(tmp), "-lm"]
+            job = folder / f"{self.digest}.{os.getpid()}.json"
+            job.write_text(json.dumps({"structure": structure, "cc": cc, "digest": self.digest}))
+            # Its own session: the build finishes (and the cache fills) even if this process exits first.
             _BUILDS[self.digest] = subprocess.Popen(
-                [sys.executable, "-c", _FINISH, *cmd, str(tmp), str(self.library), str(src), str(self._failed)],
-                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        except OSError:  # no writable cache, or the compiler cannot start: the virtual machine it is
+                [sys.executable, "-m", "skyroute.refine.kernels", str(job)], stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        except OSError:  # no writable cache, or no process can start: the virtual machine it is
             pass
 
     def pending(self) -> bool:
-        """Whether this process's compile of the library is still running."""
+        """Whether this process's build of the library is still running."""
         proc = _BUILDS.get(self.digest)
         return proc is not None and proc.poll() is None
 
@@ -110,24 +120,22 @@ class Kernels:
             del _BUILDS[self.digest]
         if not self.library.exists():
             return None
-        from dataclasses import replace
-
         ca, lib = self._ca, str(self.library)
         try:
-            return replace(self._fns, grad=ca.external(self._fns.grad.name(), lib),
-                           hess=ca.external(self._fns.hess.name(), lib))
-        except RuntimeError:  # a library that does not load (another platform's, truncated): do without it
+            cost, grad, hess = (ca.external(name, lib) for name in NAMES)
+            return replace(self._fns, cost=cost, grad=grad, hess=hess)
+        except RuntimeError:  # a library that does not load (truncated, another platform's): do without it
             return None
 
 
-def start(ca, fns) -> Kernels | None:
-    """Kernels for ``fns`` (SegmentFunctions), their compile started unless cached; None if disabled."""
+def start(ca, fns, key) -> Kernels | None:
+    """Kernels for the segment functions ``fns`` of ModelKey ``key``, built unless cached; None if disabled."""
     cc = compiler()
-    return Kernels(ca, fns, cc) if cc else None
+    return Kernels(ca, fns, key, cc) if cc else None
 
 
-def wait(timeout: float = 60.0) -> bool:
-    """Wait for this process's background compiles (benchmarks, tests); whether all have finished."""
+def wait(timeout: float = 120.0) -> bool:
+    """Wait for this process's background builds (benchmarks, tests); whether all have finished."""
     end = time.perf_counter() + timeout
     for proc in list(_BUILDS.values()):
         try:
@@ -135,3 +143,43 @@ def wait(timeout: float = 60.0) -> bool:
         except subprocess.TimeoutExpired:
             return False
     return True
+
+
+def build(job: Path) -> bool:
+    """The background build: the segment functions of the job's structure as C, compiled, moved into place
+    (atomically, so a concurrent process never loads half a file), or a marker that they do not compile
+    (so no later process retries). Removes the job file and the source last: a job file that exists is a
+    build in progress."""
+    from types import SimpleNamespace
+
+    import casadi as ca
+
+    from .segment import segment_functions
+
+    spec = json.loads(job.read_text())
+    fns = segment_functions(ca, SimpleNamespace(**spec["structure"]))  # all of a ModelKey they read
+    folder, digest = job.parent, spec["digest"]
+    src, tmp = folder / f"{job.stem}.c", folder / f"{job.stem}.so.tmp"
+    ok = False
+    try:
+        cg = ca.CodeGenerator("skyroute_kernels.c", {"with_header": False})
+        cg.add(fns.cost)
+        cg.add(fns.cost.jacobian())  # "jac_segment_cost": CasADi differentiates the external through it
+        cg.add(fns.grad)
+        cg.add(fns.hess)
+        src.write_text(cg.dump())
+        run = subprocess.run([spec["cc"], *FLAGS, str(src), "-o", str(tmp), "-lm"], stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
+        ok = run.returncode == 0 and tmp.exists()
+        if ok:
+            os.replace(tmp, folder / f"{digest}.so")
+        else:
+            (folder / f"{digest}.failed").touch()
+    finally:
+        for leftover in (tmp, src, job):
+            leftover.unlink(missing_ok=True)
+    return ok
+
+
+if __name__ == "__main__":
+    sys.exit(0 if build(Path(sys.argv[1])) else 1)

@@ -184,7 +184,7 @@ class RefineNLP:
         self._common_opts = {"print_time": False, "error_on_fail": False, "calc_lam_p": False, "jac_g": jac_g,
                              "iteration_callback": self._callback}
         self._objective_parts = (ca, key, v, J, seg_args, self.rows, n_alt, rest)
-        self._kernels = kernels.start(ca, v.fns)
+        self._kernels = kernels.start(ca, v.fns, key)
         compiled = self._kernels.ready() if self._kernels is not None else None
         self._use(compiled or v.fns, compiled is not None)
         for warm in (False, True):
@@ -196,7 +196,10 @@ class RefineNLP:
     def _use(self, fns, compiled: bool) -> None:
         """Derive IPOPT's gradient and Hessian from the segment functions ``fns``; drop solvers made before."""
         ca, key, v, J, seg_args, rows, n_alt, rest = self._objective_parts
+        if fns.cost is not v.fns.cost:
+            J, _ = _objective(ca, key, v, fns)
         grad_f, hess_lag = _objective_derivatives(ca, key, v, J, fns, seg_args, rows, n_alt, rest)
+        self._nlp["f"] = J
         self._common_opts.update(grad_f=grad_f, hess_lag=hess_lag)
         self._solvers: dict[tuple[bool, bool], Any] = {}
         self.compiled = compiled
@@ -309,14 +312,15 @@ def _variables(ca, key: ModelKey) -> _Symbols:
                     common)
 
 
-def _objective(ca, key: ModelKey, v: _Symbols):
-    """``J = c_turn sum tau + sum_i segment_cost_i``, and the mapped segment functions' arguments."""
+def _objective(ca, key: ModelKey, v: _Symbols, fns=None):
+    """``J = c_turn sum tau + sum_i segment_cost_i`` (from the segment functions ``fns``, default the SX
+    ones), and the mapped segment functions' arguments."""
     q, m = v.sym, key.n - 1
     PL = ca.reshape(q["planes"], key.slots * (key.dim + 1), m)
     RW = ca.reshape(q["ramp_weights"], 2 * key.slots, m)
     RP = ca.reshape(q["ramp_planes"], (key.samples + 2) * key.slots * (key.dim + 1), m)
     seg_args = [v.W[:, :-1], v.W[:, 1:], PL, RW, RP, ca.repmat(v.common, 1, m)]
-    return q["coef"][1] * ca.sum1(v.tau) + ca.sum2(v.fns.cost.map(m, "serial")(*seg_args)), seg_args
+    return q["coef"][1] * ca.sum1(v.tau) + ca.sum2((fns or v.fns).cost.map(m, "serial")(*seg_args)), seg_args
 
 
 def _constraints(ca, key: ModelKey, v: _Symbols):
