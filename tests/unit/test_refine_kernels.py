@@ -95,3 +95,15 @@ def test_a_compiler_that_fails_leaves_a_marker_and_the_virtual_machine(enabled, 
     model = RefineNLP(KEYS[0])
     model._switch_if_compiled()
     assert not model.compiled and model._kernels is None  # stops asking
+
+
+def test_a_build_under_way_in_another_process_is_waited_for_not_repeated(enabled):
+    digest = kernels._digest(kernels._structure(KEYS[0]), kernels.compiler())
+    folder = enabled / "kernels"
+    folder.mkdir(parents=True, exist_ok=True)
+    job = folder / f"{digest}.99999.json"  # another process's build, just started
+    job.write_text("{}")
+    k = kernels.start(ca, segment_functions(ca, KEYS[0]), KEYS[0])
+    assert k.digest == digest and digest not in kernels._BUILDS and k.pending() and k.ready() is None
+    job.unlink()  # that build ended without a library: nothing is pending any more
+    assert not k.pending()

@@ -3,10 +3,10 @@
 CasADi's virtual machine evaluates the per-segment SX functions (:mod:`.segment`) at 10-25 ns an
 instruction; they are most of the function time of an IPOPT iteration. Compiled by the system's C
 compiler, they run 3-8 times faster (a 2D Hessian block: 27 us -> 3.4 us, a cost 5.5 us -> 2 us).
-Generating and compiling them takes about a second per model structure, so it never holds up a solve:
-the model starts on the virtual machine, a background process (``python -m skyroute.refine.kernels``)
-rebuilds the same segment functions, generates their C and compiles it, and the model switches to the
-library at the first solve after it appeared (a later corridor round, or the next ``refine``). The
+Generating and compiling them takes 1-2 s per model structure, so it never holds up a solve: the model
+starts on the virtual machine, and when that ``refine`` returns a background process (``python -m
+skyroute.refine.kernels``) rebuilds the same segment functions, generates their C and compiles it; the
+model switches to the library at the first solve after it appeared (the next ``refine``). The
 library is kept on disk under a digest of the structure, the code that builds the functions and the
 toolchain, so a later process loads it at once. The process that starts a build does no code
 generation itself (it would add 20-30 ms to a first call).
@@ -41,6 +41,9 @@ NAMES = ("segment_cost", "segment_grad", "segment_hess")
 _SOURCES = ("segment.py", "ramps.py", "kernels.py")
 """The modules whose code decides the generated C: part of the digest, so an edited one builds anew."""
 _BUILDS: dict[str, subprocess.Popen] = {}  # digest -> this process's running build
+_QUEUE: dict[str, tuple[Path, dict]] = {}  # digest -> (folder, job) of builds to start (see flush)
+STALE_S = 600.0
+"""A job file older than this belongs to a build that died (a killed process): it no longer holds others off."""
 
 
 def enabled() -> bool:
@@ -93,23 +96,25 @@ class Kernels:
         folder = cache_dir()
         self.library = folder / f"{self.digest}.so"
         self._failed = folder / f"{self.digest}.failed"
-        if self.library.exists() or self._failed.exists() or self.digest in _BUILDS:
+        if (self.library.exists() or self._failed.exists() or self.digest in _BUILDS or self.digest in _QUEUE
+                or self._building_elsewhere(folder)):
             return
+        _QUEUE[self.digest] = (folder, {"structure": structure, "cc": cc, "digest": self.digest})
+
+    def _building_elsewhere(self, folder: Path) -> bool:
+        """Whether another process's build of this library is under way (its job file is recent): the
+        workers of a study all need the same library, and one build serves them all."""
+        now = time.time()
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-            job = folder / f"{self.digest}.{os.getpid()}.json"
-            job.write_text(json.dumps({"structure": structure, "cc": cc, "digest": self.digest}))
-            # Its own session: the build finishes (and the cache fills) even if this process exits first.
-            _BUILDS[self.digest] = subprocess.Popen(
-                [sys.executable, "-m", "skyroute.refine.kernels", str(job)], stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        except OSError:  # no writable cache, or no process can start: the virtual machine it is
-            pass
+            return any(now - job.stat().st_mtime < STALE_S for job in folder.glob(f"{self.digest}.*.json"))
+        except OSError:
+            return False
 
     def pending(self) -> bool:
-        """Whether this process's build of the library is still running."""
+        """Whether a build of the library is queued or still running (this process's or another's)."""
         proc = _BUILDS.get(self.digest)
-        return proc is not None and proc.poll() is None
+        return (self.digest in _QUEUE or (proc is not None and proc.poll() is None)
+                or self._building_elsewhere(self.library.parent))
 
     def ready(self):
         """The segment functions with the compiled ``grad`` and ``hess``, if the library is there; else None."""
@@ -134,8 +139,28 @@ def start(ca, fns, key) -> Kernels | None:
     return Kernels(ca, fns, key, cc) if cc else None
 
 
+def flush() -> None:
+    """Start the queued builds. ``refine`` calls this as it returns: started with the model, a build ran
+    beside the first call on the machine's other core and slowed it (2D first calls: median 0.45 ->
+    0.52 s on a 2-core host), while the first call rarely lasts long enough to use it."""
+    while _QUEUE:
+        digest, (folder, spec) = _QUEUE.popitem()
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            job = folder / f"{digest}.{os.getpid()}.json"
+            job.write_text(json.dumps(spec))
+            # Its own session: the build finishes (and the cache fills) even if this process exits first.
+            _BUILDS[digest] = subprocess.Popen(
+                [sys.executable, "-m", "skyroute.refine.kernels", str(job)], stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        except OSError:  # no writable cache, or no process can start: the virtual machine it is
+            pass
+
+
 def wait(timeout: float = 120.0) -> bool:
-    """Wait for this process's background builds (benchmarks, tests); whether all have finished."""
+    """Start the queued builds and wait for this process's background builds (benchmarks, tests); whether
+    all have finished."""
+    flush()
     end = time.perf_counter() + timeout
     for proc in list(_BUILDS.values()):
         try:

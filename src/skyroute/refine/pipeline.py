@@ -21,6 +21,7 @@ from ..core.plan import Plan
 from ..core.polyline import path_length
 from ..core.scenario import Scenario
 from ..errors import InfeasibleError, SolverError
+from . import kernels
 from .deadline import Effort
 from .resample import min_spacing, prune, resample, resample_uniform, straight_line, with_courses
 from .result import STAGE_FALLBACK, RefineStatus, SolveReport, StageRecord, Trajectory, timestamps
@@ -217,6 +218,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
         min_clearance=chosen.verification.min_clearance, binding=nlp.binding if not status else None,
         stages=tuple(run.records), extra=nlp.extra,
     )
+    kernels.flush()  # after the call, not beside it (see kernels.flush)
     return Trajectory(p, timestamps(p, scenario.vehicle.speed), course_deg(seg) if len(seg) else np.zeros(0),
                       climb_angles_deg(p), report, chosen.verification, chosen.name, plan)
 
