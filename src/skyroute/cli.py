@@ -46,6 +46,8 @@ def main() -> None:
 
     # One line per warning ("warning: <message>"), like the errors, not Python's two-line format.
     warnings.formatwarning = lambda message, *args, **kwargs: f"warning: {message}\n"
+    # Refinement's kernel builds start as the command ends, not beside its figures (refine/kernels.py).
+    os.environ.setdefault("SKYROUTE_KERNELS", "at-exit")
     try:
         rc = app(standalone_mode=False)
         # Click returns the code of a typer.Exit raised inside a command instead of raising it.

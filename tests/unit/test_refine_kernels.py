@@ -107,3 +107,20 @@ def test_a_build_under_way_in_another_process_is_waited_for_not_repeated(enabled
     assert k.digest == digest and digest not in kernels._BUILDS and k.pending() and k.ready() is None
     job.unlink()  # that build ended without a library: nothing is pending any more
     assert not k.pending()
+
+
+def test_the_cli_starts_its_build_as_it_exits(enabled):
+    import os
+    import subprocess
+    import sys
+    import time
+
+    env = {k: v for k, v in os.environ.items() if k != "SKYROUTE_KERNELS"}
+    cmd = [sys.executable, "-m", "skyroute.cli", "plan", str(EXAMPLES / "paper_2d.toml"), "--refine",
+           "--out", str(enabled / "out")]
+    assert subprocess.run(cmd, env=env, capture_output=True).returncode == 0
+    folder = enabled / "kernels"
+    end = time.time() + 120
+    while not list(folder.glob("*.so")) and time.time() < end:
+        time.sleep(0.1)
+    assert len(list(folder.glob("*.so"))) == 1 and not list(folder.glob("*.json"))

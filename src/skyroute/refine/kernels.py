@@ -19,13 +19,17 @@ happened. ``tests/unit/test_refine_kernels.py`` checks that equality.
 IPOPT's CasADi interface differentiates the objective once when a solver is created; the library therefore
 also holds the cost's Jacobian (``jac_segment_cost``), through which CasADi differentiates the external.
 
-``SKYROUTE_KERNELS=off`` turns this off (no build is ever started); ``SKYROUTE_CACHE_DIR`` moves the
+``SKYROUTE_KERNELS=off`` turns this off (no build is ever started); ``SKYROUTE_KERNELS=at-exit`` starts the
+builds when the process exits, the CLI's default: its commands go on after a refinement (figures,
+exports) and end before a build could serve them, and a build beside them slowed the quick start by
+about 0.4 s on a 2-core host. ``SKYROUTE_CACHE_DIR`` moves the
 libraries (default ``$XDG_CACHE_HOME/skyroute`` or ``~/.cache/skyroute``). Without a C compiler on the
 ``PATH`` (``$CC``, else ``cc``, ``gcc``, ``clang``) the virtual machine is used throughout.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import json
 import os
@@ -42,6 +46,7 @@ _SOURCES = ("segment.py", "ramps.py", "kernels.py")
 """The modules whose code decides the generated C: part of the digest, so an edited one builds anew."""
 _BUILDS: dict[str, subprocess.Popen] = {}  # digest -> this process's running build
 _QUEUE: dict[str, tuple[Path, dict]] = {}  # digest -> (folder, job) of builds to start (see flush)
+_AT_EXIT = False
 STALE_S = 600.0
 """A job file older than this belongs to a build that died (a killed process): it no longer holds others off."""
 
@@ -140,9 +145,19 @@ def start(ca, fns, key) -> Kernels | None:
 
 
 def flush() -> None:
-    """Start the queued builds. ``refine`` calls this as it returns: started with the model, a build ran
-    beside the first call on the machine's other core and slowed it (2D first calls: median 0.45 ->
-    0.52 s on a 2-core host), while the first call rarely lasts long enough to use it."""
+    """Start the queued builds (at process exit with ``SKYROUTE_KERNELS=at-exit``). ``refine`` calls
+    this as it returns: started with the model, a build ran beside the first call on the machine's other
+    core and slowed it (2D first calls: median 0.45 -> 0.52 s on a 2-core host), while the first call
+    rarely lasts long enough to use it."""
+    global _AT_EXIT
+    if os.environ.get("SKYROUTE_KERNELS", "").strip().lower() != "at-exit":
+        _start_queued()
+    elif not _AT_EXIT:
+        _AT_EXIT = True
+        atexit.register(_start_queued)
+
+
+def _start_queued() -> None:
     while _QUEUE:
         digest, (folder, spec) = _QUEUE.popitem()
         try:
@@ -160,7 +175,7 @@ def flush() -> None:
 def wait(timeout: float = 120.0) -> bool:
     """Start the queued builds and wait for this process's background builds (benchmarks, tests); whether
     all have finished."""
-    flush()
+    _start_queued()
     end = time.perf_counter() + timeout
     for proc in list(_BUILDS.values()):
         try:
