@@ -93,6 +93,11 @@ def refine_run(planned: Run) -> Run:
         return Run(None, planned.search_s, planned.wall_s + time.perf_counter() - t0, status="REFINE_ERROR",
                    note=f"refine raised {type(exc).__name__}: {exc}")
     dt = time.perf_counter() - t0
+    from skyroute.refine import kernels
+
+    # Untimed: a kernel build this refinement started (refine/kernels.py) would otherwise share the
+    # host with the next timed run, OMPL's or ours.
+    kernels.wait()
     status = getattr(getattr(traj, "report", None), "status", "")
     status = getattr(status, "value", status)  # an enum's value, or whatever string the report holds
     return Run(traj.waypoints, planned.search_s, planned.wall_s + dt, status=str(status), note=planned.note)

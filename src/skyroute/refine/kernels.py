@@ -48,7 +48,7 @@ _BUILDS: dict[str, subprocess.Popen] = {}  # digest -> this process's running bu
 _QUEUE: dict[str, tuple[Path, dict]] = {}  # digest -> (folder, job) of builds to start (see flush)
 _AT_EXIT = False
 STALE_S = 600.0
-"""A job file older than this belongs to a build that died (a killed process): it no longer holds others off."""
+"""A job file older than this (s) belongs to a build that died (a killed process): it holds no one off."""
 
 
 def enabled() -> bool:
@@ -92,7 +92,7 @@ def _digest(structure: dict, cc: str) -> str:
 
 
 class Kernels:
-    """The compiled ``grad`` and ``hess`` of one structure's segment functions, once their library exists."""
+    """The compiled ``cost``, ``grad`` and ``hess`` of one structure's segment functions, once built."""
 
     def __init__(self, ca, fns, key, cc: str):
         self._ca, self._fns = ca, fns
@@ -122,7 +122,7 @@ class Kernels:
                 or self._building_elsewhere(self.library.parent))
 
     def ready(self):
-        """The segment functions with the compiled ``grad`` and ``hess``, if the library is there; else None."""
+        """The segment functions with the compiled ``cost``, ``grad``, ``hess``; None until the library exists."""
         proc = _BUILDS.get(self.digest)
         if proc is not None:
             if proc.poll() is None:
@@ -139,7 +139,7 @@ class Kernels:
 
 
 def start(ca, fns, key) -> Kernels | None:
-    """Kernels for the segment functions ``fns`` of ModelKey ``key``, built unless cached; None if disabled."""
+    """Kernels for the segment functions ``fns`` of ModelKey ``key`` (queued unless cached), or None."""
     cc = compiler()
     return Kernels(ca, fns, key, cc) if cc else None
 
