@@ -71,6 +71,15 @@ class Hit:
     label: str
 
 
+def _moved_copy(a: np.ndarray, b: np.ndarray, offset: np.ndarray, d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Segments a[k]-b[k] moved by offset[k] and shortened by ``d`` (m) at each end (by at most a quarter
+    of their length): a copy that no longer touches what the original only touched."""
+    u = b - a
+    length = np.linalg.norm(u, axis=1, keepdims=True)
+    shrink = u / np.maximum(length, 1e-300) * np.minimum(d, 0.25 * length)
+    return a + offset + shrink, b + offset - shrink
+
+
 class CollisionWorld:
     """FCL objects for a scenario's obstacles, no-fly zones and terrain; built once, queried many times.
 
@@ -271,16 +280,13 @@ class CollisionWorld:
         rows = np.arange(len(a))
         entered = c[rows, k] < -10.0 * tol - self.tessellation_error
         normals = sdf_gradient(shapes, pts[rows, k])
+        pa, pb = _moved_copy(a, b, tol * normals, tol)
         out: list[fcl.CollisionObject | None] = []
         for j in range(len(a)):
-            n = normals[j]
-            if entered[j] or not np.any(n):
+            if entered[j] or not np.any(normals[j]):
                 out.append(None)
                 continue
-            axis = b[j] - a[j]
-            length = float(np.linalg.norm(axis))
-            shrink = axis / length * min(tol, 0.25 * length) if length > 0 else 0.0 * axis
-            out.append(self._capsule(a[j] + tol * n + shrink, b[j] + tol * n - shrink, r))
+            out.append(self._capsule(pa[j], pb[j], r))
         return out
 
     def segments_clear(self, a: np.ndarray, b: np.ndarray, radius: float | None = None) -> np.ndarray:
@@ -313,16 +319,12 @@ class CollisionWorld:
             out[k] = moved is not None and clear(moved)
         # A segment on a face of the bounds that slides along a shape's face on the same plane (a box
         # from min y = 0) touches both, but in a passage of zero width: no refinement can keep such a
-        # path clear (its feasible set has no interior) and no operator would fly it. It is the segment
-        # whose copy moved ``edge_probe`` into the world (and shortened as much) enters a shape.
+        # path clear (its feasible set has no interior) and no operator would fly it. Such a segment is
+        # blocked when its copy moved ``edge_probe`` into the world (and shortened as much) enters a shape.
         inward = self._into_bounds(a, b)
         edge = np.flatnonzero(out & inward.any(axis=1))
         if len(edge):
-            u = b[edge] - a[edge]
-            length = np.linalg.norm(u, axis=1, keepdims=True)
-            d = self.edge_probe
-            shrink = u / np.maximum(length, 1e-300) * np.minimum(d, 0.25 * length)
-            pa, pb = a[edge] + d * inward[edge] + shrink, b[edge] + d * inward[edge] - shrink
+            pa, pb = _moved_copy(a[edge], b[edge], self.edge_probe * inward[edge], self.edge_probe)
             probe_ok = np.array([clear(self._capsule(p, q, r)) for p, q in zip(pa, pb, strict=True)])
             if self._meshes and probe_ok.any():
                 probe_ok[probe_ok] = ~self._inside_meshes(pa[probe_ok], pb[probe_ok]).any(axis=1)

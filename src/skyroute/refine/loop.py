@@ -4,8 +4,9 @@ Each round linearises every nearby convex piece at the current path (:class:`~.c
 the planes as parameters of the cached model (:mod:`.model`) and re-solves from the last solution. Each
 round's solution is clear of every convex piece in its slots by construction, so it is normally
 verified at once; the loop then only tightens the planes towards the optimum and stops when the
-objective no longer moves, at ``max_rounds`` or when the effort (time or iterations) runs out. A piece that a solution still enters
-(it was not in that segment's slots) is pinned to the segment, and the round is solved again.
+objective no longer moves, at ``max_rounds`` or when the effort (time or iterations) runs out. A piece
+that a solution still enters (it was not in that segment's slots) is pinned to the segment, and the
+round is solved again.
 
 The planes and the ramps they carry are a model of the clearance linearised at the round's path, exact
 there and pessimistic away from it. A first round that ends above its start's weighted cost has trusted
@@ -118,7 +119,8 @@ class _Rounds:
     def failed(self, out: LoopOutcome, rnd: int, sol, cand: np.ndarray, best) -> str:
         """Record an unsuccessful solve; the best earlier round stands if it verifies. Returns the reason."""
         out.timed_out = sol.return_status == "User_Requested_Stop"
-        reason = f"IPOPT: {sol.return_status} in round {rnd}" + (f" ({sol.stopped or 'time limit'})" if out.timed_out else "")
+        stopped = f" ({sol.stopped or 'time limit'})" if out.timed_out else ""
+        reason = f"IPOPT: {sol.return_status} in round {rnd}{stopped}"
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations})
         if best is not None:
             v = verify(self.setup.scenario, best[1], self.world, self.tolerances)
@@ -146,7 +148,7 @@ class _Rounds:
 def optimise(setup: Setup, world: CollisionWorld, start_path: np.ndarray, *, reach: float, max_rounds: int,
              effort: Effort, tolerances: Tolerances | None = None, on_round=None,
              polish: bool = False) -> LoopOutcome:
-    """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or the end of ``effort``.
+    """Run the corridor loop from ``start_path`` (N, dim) m until converged, ``max_rounds`` or no ``effort`` left.
 
     Rounds continue from each other while the weighted cost (CostModel's, not the NLP's surrogate)
     improves by more than :data:`~.setup.CONVERGED`; the best round is then verified. If it does not

@@ -179,8 +179,7 @@ class RefineNLP:
         self.ipopt_options = opts
         self._callback = deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
         self._nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
-        # lam_p is never read; computing it would make CasADi differentiate the objective's segment
-        # functions, which compiled kernels cannot be.
+        # lam_p is never read: not computing it saves an evaluation of the objective's derivatives a solve.
         self._common_opts = {"print_time": False, "error_on_fail": False, "calc_lam_p": False, "jac_g": jac_g,
                              "iteration_callback": self._callback}
         self._objective_parts = (ca, key, v, J, seg_args, self.rows, n_alt, rest)

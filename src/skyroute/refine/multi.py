@@ -98,8 +98,8 @@ def refine_best(plan: Plan, *, alternatives: int = MAX_ROUTES, seed: int = 0, sc
     spent = 0
     log = [_entry(routes[0][0], best, best.report.wall_time_s)]
     chosen = 0
+    cap = options.get("max_iterations")
     for i, (j, route) in enumerate(routes[1:], start=1):
-        cap = options.get("max_iterations")
         left = allowance - spent if cap is None else min(allowance - spent, int(cap))
         if j > limit or left <= 0:
             log.append({"objective": j, "refined": None, "status": "SKIPPED", "iterations": 0, "time_s": 0.0})
