@@ -149,6 +149,25 @@ def test_resolution_validation():
         Lattice.build(s, 1e-3)
 
 
+def test_default_resolution_is_never_refused_by_the_limits():
+    """A 6 x 3 km world with 60 m towers asked for 50 m by default, 4.09 GB against the 4 GB limit: the
+    default now steps up the 1-2-2.5-5 ladder until it fits; an explicit 50 m still gets the limit's error."""
+    from skyroute import limits
+    from skyroute.core.lattice import default_resolution
+
+    towers = [{"type": "cylinder", "center": [500.0 + 1000 * i, 1500.0], "radius": 31.0, "z_max": 900.0}
+              for i in range(5)]
+    s = scenario_from_dict({"bounds": {"min": [0, 0, 0], "max": [6000, 3000, 1800]},
+                            "start": {"position": [100, 300, 200]}, "goal": {"position": [5900, 2700, 200]},
+                            "vehicle": {"max_climb_deg": 30, "max_dive_deg": 30}, "obstacles": towers})
+    res = default_resolution(s)
+    points = limits.grid_points(s.bounds.lo, s.bounds.hi, res)
+    assert limits.lattice_bytes(points, 3) <= limits.limit("lattice_bytes")
+    assert res == 100.0  # 50 m is over the limit, and 100 m is the next step of the ladder
+    with pytest.raises(ScenarioError, match="memory estimate"):
+        Lattice.build(s, 50.0)
+
+
 # ---------------------------------------------------------------------------------------------
 # LatticeSearch against brute force.
 

@@ -198,25 +198,14 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
     dim = p.shape[1] if p.ndim == 2 else len(p)
     if cap is not None and p.ndim == 2 and len(shapes) >= _SWEEP_MIN_SHAPES and len(p) >= _SWEEP_MIN_POINTS:
         return _union_sdf_sweep(shapes, p, cap, zlim, out)
-    batches: dict[type, list] = {}
-    costly = []
-    for s in shapes:
-        # Anything with an ``sdf`` may be passed (the terrain is); without a bounding box it is evaluated.
-        if getattr(s, "_cheap", True) or p.ndim != 2:
-            if p.ndim == 2 and hasattr(s, "batch_sdf"):
-                batches.setdefault(type(s), []).append(s)
-            else:
-                out = np.minimum(out, s.sdf(p))
-        else:
-            costly.append(s)
-    for kind, group in batches.items():
-        if len(group) == 1:
-            out = np.minimum(out, group[0].sdf(p))
-            continue
+    batched, singles, costly = _grouped(shapes, dim) if p.ndim == 2 else ((), shapes, ())
+    for s in singles:
+        out = np.minimum(out, s.sdf(p))
+    for size, batch in batched:
         # Shapes of one kind at once; in blocks of points so the (points, shapes) arrays stay small.
-        step = max(1, _BATCH_ELEMENTS // len(group))
+        step = max(1, _BATCH_ELEMENTS // size)
         for i in range(0, len(p), step):
-            out[i : i + step] = np.minimum(out[i : i + step], kind.batch_sdf(group, p[i : i + step]))
+            out[i : i + step] = np.minimum(out[i : i + step], batch(p[i : i + step]))
     for s in costly:
         lo, hi = s.aabb(dim, zlim)
         gap2 = np.zeros(len(p))
@@ -238,6 +227,42 @@ def union_sdf(shapes, points: np.ndarray, cap: float | None = None, zlim=(-INF, 
 
 
 _BATCH_ELEMENTS = 1 << 18
+
+_GROUPS: dict[tuple[int, int], tuple] = {}
+_GROUPS_SIZE = 64
+
+
+def _grouped(shapes, dim: int) -> tuple:
+    """``shapes`` split for :func:`union_sdf`: ``(size, batch)`` per kind with several cheap shapes (their
+    arrays stacked once), the other cheap shapes, the costly ones. Cached for tuples (a scenario's shape
+    lists are, and are frozen): rebuilding this per call was most of a short call's time (the refinement's
+    pruning makes a few hundred calls of a few dozen points each)."""
+    key = (id(shapes), dim)
+    hit = _GROUPS.get(key)
+    if hit is not None and hit[0] is shapes:
+        return hit[1]
+    kinds: dict[type, list] = {}
+    singles, costly = [], []
+    for s in shapes:
+        # Anything with an ``sdf`` may be passed (the terrain is); without a bounding box it is evaluated.
+        if not getattr(s, "_cheap", True):
+            costly.append(s)
+        elif hasattr(s, "batch"):
+            kinds.setdefault(type(s), []).append(s)
+        else:
+            singles.append(s)
+    batched = []
+    for kind, group in kinds.items():
+        if len(group) == 1:
+            singles.append(group[0])
+        else:
+            batched.append((len(group), kind.batch(group, dim)))
+    groups = (tuple(batched), tuple(singles), tuple(costly))
+    if isinstance(shapes, tuple):
+        if len(_GROUPS) >= _GROUPS_SIZE:
+            _GROUPS.pop(next(iter(_GROUPS)))
+        _GROUPS[key] = (shapes, groups)  # holding the tuple keeps its id from being reused while cached
+    return groups
 
 
 _SWEEP_MIN_SHAPES, _SWEEP_MIN_POINTS = 8, 4096  # below these the plain per-shape sweep is faster

@@ -85,7 +85,13 @@ class _Ball(Shape):
     @staticmethod
     def batch_sdf(balls, p: np.ndarray) -> np.ndarray:
         """Distance (m) from points (n, d) to the nearest of ``balls``, (n,), in one pass."""
-        return balls_sdf(np.array([b.center for b in balls], float), np.array([b.radius for b in balls]), p)
+        return _Ball.batch(balls, p.shape[1])(p)
+
+    @staticmethod
+    def batch(balls, dim: int):
+        """``batch_sdf`` for points of dimension ``dim``, the balls' arrays stacked once."""
+        centres, radii = np.array([b.center for b in balls], float), np.array([b.radius for b in balls])
+        return lambda p: balls_sdf(centres, radii, p)
 
     def aabb(self, dim, zlim):
         c = np.asarray(self.center)
@@ -137,8 +143,14 @@ class Box(Shape):
     @staticmethod
     def batch_sdf(boxes, p: np.ndarray) -> np.ndarray:
         """Distance (m) from points (n, d) to the nearest of ``boxes``, (n,), in one pass."""
-        corners = [b._corners(p.shape[1]) for b in boxes]
-        return boxes_sdf(np.array([c[0] for c in corners]), np.array([c[1] for c in corners]), p)
+        return Box.batch(boxes, p.shape[1])(p)
+
+    @staticmethod
+    def batch(boxes, dim: int):
+        """``batch_sdf`` for points of dimension ``dim``, the boxes' corners stacked once."""
+        corners = [b._corners(dim) for b in boxes]
+        lo, hi = np.array([c[0] for c in corners]), np.array([c[1] for c in corners])
+        return lambda p: boxes_sdf(lo, hi, p)
 
     def aabb(self, dim, zlim):
         lo, hi = self._corners(dim)

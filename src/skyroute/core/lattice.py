@@ -40,9 +40,22 @@ def default_resolution(scenario: Scenario, target_nodes: int | None = None) -> f
     by_size = float((np.prod(extent) / target) ** (1.0 / scenario.dim))
     res = max(by_size, scenario.straight_distance / 400.0)
     res = min(res, max(scenario.feature_size / 2.0, by_size / 4.0))
-    # Round up to a 1-2-2.5-5 number so lattices stay on readable coordinates.
+    # Round up to a 1-2-2.5-5 number so lattices stay on readable coordinates, and on up that ladder
+    # while the lattice would exceed the limits: a default must never be refused (a 6 x 3 km world with
+    # 60 m shapes asked for 50 m and 4.09 GB). Only an explicit resolution meets the limit's error.
     mag = 10 ** math.floor(math.log10(res))
-    return float(min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
+    res = float(min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
+    while not _fits(scenario, res):
+        mag = 10 ** math.floor(math.log10(res) + 1e-9)
+        res = float(min(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag > res * 1.001))
+    return res
+
+
+def _fits(scenario: Scenario, resolution: float) -> bool:
+    """Whether a lattice at ``resolution`` (m) is within the point and memory limits."""
+    points = limits.grid_points(scenario.bounds.lo, scenario.bounds.hi, resolution)
+    return (points <= limits.limit("lattice_points")
+            and limits.lattice_bytes(points, scenario.dim) <= limits.limit("lattice_bytes"))
 
 
 def check_size(scenario: Scenario, resolution: float) -> None:

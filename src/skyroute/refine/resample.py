@@ -51,6 +51,75 @@ def _additive_cost(cost, a: np.ndarray, b: np.ndarray, coef: np.ndarray | None =
     return raw @ (_additive_coefficients(cost) if coef is None else coef)
 
 
+class _Shortcuts:
+    """Whether the shortcut ``p[i] -> p[j]`` of a path may replace the edges between (see :func:`prune`),
+    memoised, with batches of candidates evaluated in one pass: per-call overhead, not the samples,
+    dominated pruning (about 0.4 ms a candidate on a 30-shape world, 100-200 candidates a plan)."""
+
+    def __init__(self, p: np.ndarray, world: CollisionWorld, margin: float, cost, coef):
+        scenario = world.scenario
+        self.p, self.world, self.margin, self.cost, self.coef = p, world, margin, cost, coef
+        self.radius = scenario.vehicle.radius + margin
+        # Analytic distances settle most shortcuts without FCL (about 100x cheaper per point); meshes and
+        # terrain have no cheap exact distance, so there FCL decides every shortcut.
+        self.analytic = scenario.terrain is None and not any(s.type == "mesh" for _, _, s in scenario.all_shapes())
+        self.slack = getattr(world, "tessellation_error", 0.0) + 1e-9 * float(np.max(scenario.bounds.hi - scenario.bounds.lo))
+        self.spacing = max(scenario.feature_size / 8.0, 1e-12)  # a property that walks every shape: read it once
+        self.edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:], coef))] if cost is not None else None
+        self.known: dict[tuple[int, int], bool] = {}
+
+    def clear(self, i: int, j: int) -> bool:
+        if (i, j) not in self.known:
+            self.prefetch(i, [j])
+        return self.known[i, j]
+
+    def prefetch(self, i: int, js) -> None:
+        """Decide the shortcuts from ``i`` to each of ``js`` (indices past the path's end are skipped)."""
+        p, n = self.p, len(self.p)
+        js = np.array(sorted({j for j in js if i < j < n and (i, j) not in self.known}), int)
+        if js.size == 0:
+            return
+        ok = np.ones(js.size, bool)
+        if self.edge_cost is not None:
+            far = js > i + 1
+            if far.any():
+                replaced = self.edge_cost[js[far]] - self.edge_cost[i]
+                cost = _additive_cost(self.cost, np.repeat(p[i : i + 1], far.sum(), axis=0), p[js[far]], self.coef)
+                ok[far] = cost <= replaced + 1e-12 * np.maximum(np.abs(replaced), 1.0)
+        todo = js[ok]
+        decided = np.zeros(todo.size, bool)
+        verdict = np.zeros(todo.size, bool)
+        if self.analytic and todo.size:
+            length = np.linalg.norm(p[todo] - p[i], axis=1)
+            m = np.minimum(np.maximum(8, np.ceil(length / self.spacing)), 512).astype(int)
+            t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in m])[:, None]
+            ends = np.repeat(p[todo], m + 1, axis=0)
+            c = self.world.scenario.clearance(p[i] + t * (ends - p[i])) - self.margin
+            low = np.minimum.reduceat(c, np.r_[0, np.cumsum(m + 1)[:-1]])
+            blocked = low < 0  # a sample is within the margin: FCL's capsule would touch too
+            free = ~blocked & (low - 0.5 * length / m > self.slack)  # 1-Lipschitz bound: the whole capsule is clear
+            decided, verdict = blocked | free, free
+        rest = todo[~decided]
+        if rest.size:
+            verdict[~decided] = self.world.segments_clear(np.repeat(p[i : i + 1], rest.size, axis=0), p[rest], self.radius)
+        ok[ok] = verdict
+        self.known.update({(i, int(j)): bool(v) for j, v in zip(js, ok, strict=True)})
+
+
+def _bisection_probes(good: int, bad: int, depth: int) -> list[int]:
+    """Every index the bisection between ``good`` and ``bad`` can probe in its first ``depth`` steps."""
+    probes, level = [], [(good, bad)]
+    for _ in range(depth):
+        nxt = []
+        for lo, hi in level:
+            if hi - lo > 1:
+                mid = (lo + hi) // 2
+                probes.append(mid)
+                nxt += [(lo, mid), (mid, hi)]
+        level = nxt
+    return probes
+
+
 def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passes: int = 2,
           cost=None) -> np.ndarray:
     """Greedy line-of-sight shortcutting that keeps ``margin`` (m) of clearance.
@@ -78,39 +147,17 @@ def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passe
     (m, dim) float array, m <= n, same first and last point.
     """
     p = _dedupe(np.asarray(path, float))
-    scenario = world.scenario
-    radius = scenario.vehicle.radius + margin
-    # Analytic distances settle most shortcuts without FCL (about 100x cheaper per point); meshes and
-    # terrain have no cheap exact distance, so there FCL decides every shortcut.
-    analytic = scenario.terrain is None and not any(s.type == "mesh" for _, _, s in scenario.all_shapes())
-    slack = getattr(world, "tessellation_error", 0.0) + 1e-9 * float(np.max(scenario.bounds.hi - scenario.bounds.lo))
-    spacing = max(scenario.feature_size / 8.0, 1e-12)  # a property that walks every shape: read it once
     coef = _additive_coefficients(cost) if cost is not None else None
     for _ in range(max(1, passes)):
         if len(p) <= 2:
             break
-
-        edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:], coef))] if cost is not None else None
-
-        def clear(i: int, j: int, p=p, edge_cost=edge_cost) -> bool:
-            if edge_cost is not None and j > i + 1:
-                replaced = edge_cost[j] - edge_cost[i]
-                if _additive_cost(cost, p[i : i + 1], p[j : j + 1], coef)[0] > replaced + 1e-12 * max(abs(replaced), 1.0):
-                    return False
-            if analytic:
-                length = float(np.linalg.norm(p[j] - p[i]))
-                m = int(min(max(8, np.ceil(length / spacing)), 512))
-                t = np.linspace(0.0, 1.0, m + 1)[:, None]
-                c = scenario.clearance(p[i] + t * (p[j] - p[i])) - margin
-                if c.min() < 0:  # a sample is within the margin: FCL's capsule would touch too
-                    return False
-                if c.min() - 0.5 * length / m > slack:  # 1-Lipschitz bound: the whole capsule is clear
-                    return True
-            return bool(world.segments_clear(p[i : i + 1], p[j : j + 1], radius)[0])
-
+        shortcuts = _Shortcuts(p, world, margin, cost, coef)
+        clear = shortcuts.clear
         kept = [0]
         i, n = 0, len(p)
         while i < n - 1:
+            # The gallop's probes from i, evaluated together: one batch instead of a call each.
+            shortcuts.prefetch(i, [n - 1, *(i + 2**k for k in range(1, int(math.log2(max(n - i, 2))) + 1))])
             if clear(i, n - 1):
                 kept.append(n - 1)
                 break
@@ -123,6 +170,7 @@ def prune(path: np.ndarray, world: CollisionWorld, *, margin: float = 0.0, passe
                 else:
                     bad = good + step
                     break
+            shortcuts.prefetch(i, _bisection_probes(good, bad, depth=4))
             while bad - good > 1:  # bisect between the last clear and the first blocked vertex
                 mid = (good + bad) // 2
                 if clear(i, mid):
