@@ -80,11 +80,20 @@ def _attack_2d() -> Problem:
     return Problem.build(scenario_from_dict(data), resolution=1.0)
 
 
+def _start_course_2d() -> Problem:
+    """paper_2d leaving its north-west corner on course 300 (north-west, out of the map): every first
+    edge turns from it, most beyond the 45 deg limit (penalised)."""
+    data = skyroute.io.scenario_to_dict(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"))
+    data["start"]["course_deg"] = 300.0
+    return Problem.build(scenario_from_dict(data), resolution=1.0)
+
+
 _BUILT: dict = {}  # one Problem per world for the four walks on it below (building one takes up to a second)
 
 
 @pytest.mark.parametrize("make", [lambda: Problem.build(skyroute.load_scenario(EXAMPLES / "paper_2d.toml"), resolution=1.0),
-                                  _attack_2d, _small_3d], ids=["paper_2d", "attack_course", "small_3d"])
+                                  _attack_2d, _start_course_2d, _small_3d],
+                         ids=["paper_2d", "attack_course", "start_course", "small_3d"])
 @pytest.mark.parametrize("distance", ["geodesic", "euclidean"])
 @pytest.mark.parametrize("tabulated", [True, False], ids=["tables", "per-step"])
 def test_incremental_ant_score_equals_cost_evaluate(make, distance, tabulated):

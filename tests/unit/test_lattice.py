@@ -17,11 +17,11 @@ from skyroute.io import scenario_from_dict
 
 
 def world(lo, hi, start, goal, obstacles=(), no_fly=(), margin=None, **extra):
-    """A scenario; ``goal`` is a position or a goal table; ``margin`` the boundary fence's (default: none given)."""
+    """A scenario; ``start`` and ``goal`` are positions or tables; ``margin`` the boundary fence's (default: none given)."""
     goal = goal if isinstance(goal, dict) else {"position": list(goal)}
     bounds = {"min": list(lo), "max": list(hi)} if margin is None else {"min": list(lo), "max": list(hi), "margin": margin}
-    data = {"bounds": bounds, "start": {"position": list(start)}, "goal": goal,
-            "obstacles": list(obstacles), "no_fly": list(no_fly), **extra}
+    start = start if isinstance(start, dict) else {"position": list(start)}
+    data = {"bounds": bounds, "start": start, "goal": goal, "obstacles": list(obstacles), "no_fly": list(no_fly), **extra}
     return scenario_from_dict(data)
 
 
@@ -194,21 +194,28 @@ def _simple_paths(lat: Lattice):
     return out
 
 
-def _tiny_world(attack=None, max_turn=180.0):
+def _tiny_world(attack=None, max_turn=180.0, course=None):
     goal = {"position": [3, 3]}
     if attack is not None:
         goal.update(attack_course_deg=attack, attack_tolerance_deg=5)
+    start = {"position": [0, 0]} if course is None else {"position": [0, 0], "course_deg": course}
     # margin 0: with the boundary fence every path of this 3 x 3 world saturates a term, and the clipped
     # comparison below needs an unsaturated optimum (test_fence_boundary brute-forces the fenced search).
-    return world([0, 0], [3, 3], [0, 0], goal, vehicle={"max_turn_deg": max_turn},
+    return world([0, 0], [3, 3], start, goal, vehicle={"max_turn_deg": max_turn},
                  obstacles=[{"type": "circle", "center": [1, 2], "radius": 0.5}],
                  no_fly=[{"type": "box", "min": [1.6, 0.4], "max": [2.4, 0.8]}],
                  threats=[{"kind": "radar", "position": [2, 2.5], "radius": 1.5, "intensity": 1.0}], margin=0.0)
 
 
-@pytest.mark.parametrize("seed, attack", [(0, None), (1, None), (2, 90.0), (3, 200.0), (4, 45.0)])
-def test_lattice_search_equals_brute_force_enumeration(seed, attack):
-    s = _tiny_world(attack)
+@pytest.mark.parametrize("seed, attack, course, max_turn", [(0, None, None, 180.0), (1, None, None, 180.0),
+                                                         (2, 90.0, None, 180.0), (3, 200.0, None, 180.0),
+                                                         (4, 45.0, None, 180.0), (5, None, 270.0, 45.0),
+                                                         (6, 90.0, 180.0, 45.0), (7, None, 300.0, 90.0)])
+def test_lattice_search_equals_brute_force_enumeration(seed, attack, course, max_turn):
+    """The exact search's optimum is the best of every simple lattice path under the cost model, the
+    turn from a start course included (courses pointing west or south of a start in the south-west
+    corner: every path turns away from them)."""
+    s = _tiny_world(attack, max_turn=max_turn, course=course)
     rng = np.random.default_rng(seed)
     weights = Weights.from_array(rng.uniform(0, 1, 7))
     problem = Problem.build(s, resolution=1.0, cost=CostModel(s, weights=weights, sample_spacing=0.25))

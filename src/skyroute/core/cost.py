@@ -48,10 +48,10 @@ from .terms import TERMS, Weights
 from .terms import CostBreakdown as CostBreakdown
 from .terms import Normalizer as Normalizer
 
-VIOLATIONS: tuple[str, ...] = ("collision", "no_fly", "turn", "climb", "altitude", "attack")
+VIOLATIONS: tuple[str, ...] = ("collision", "no_fly", "turn", "climb", "altitude", "attack", "start_course")
 """Violation keys: penetration depths as a fraction of the influence distance; angle excesses in rad
-(turn and climb/dive summed over nodes/segments, attack beyond tolerance); altitude excursion as a
-fraction of the altitude band."""
+(turn and climb/dive summed over nodes/segments, attack beyond tolerance, the first segment's turn
+from ``start.course_deg`` beyond the turn limit); altitude excursion as a fraction of the altitude band."""
 
 PENALTY_WEIGHT = 100.0
 """Default K: a violation of 0.01 (e.g. 0.6 deg of excess turn) outweighs the whole normalised cost (<= 1)."""
@@ -262,6 +262,16 @@ class CostModel:
         norm = float(np.clip((dev - tol) / (full - tol), 0.0, 1.0))
         return math.radians(dev), norm, math.radians(max(0.0, dev - tol))
 
+    def start_violation(self, course: np.ndarray) -> np.ndarray:
+        """Excess (rad) over ``turn_limit_deg`` of the turn from ``start.course_deg`` to first courses (deg,
+        clockwise from north; NaN: no horizontal extent, no turn); 0 without a start course."""
+        course = np.asarray(course, float)
+        start = self.scenario.start.course_deg
+        if start is None:
+            return np.zeros_like(course)
+        dev = np.abs((course - start + 180.0) % 360.0 - 180.0)
+        return np.where(np.isnan(course), 0.0, self.turn_violation(np.radians(np.nan_to_num(dev))))
+
     def turn_violation(self, theta: np.ndarray) -> np.ndarray:
         """Excess heading change (rad) over ``turn_limit_deg`` per turn."""
         return np.maximum(0.0, np.asarray(theta) - math.radians(self.turn_limit_deg))
@@ -360,6 +370,14 @@ class CostModel:
         if theta.size:
             np.add.at(raw[:, 1], own[:-1][pair], theta)
             np.add.at(viol[:, 2], own[:-1][pair], self.turn_violation(theta))
+        if self.scenario.start.course_deg is not None:
+            # The vehicle leaves the start on its course: the first segment turns from it, as a waypoint's
+            # turn does (a first segment without horizontal extent has no course and turns nothing).
+            first = np.full(B, -1)
+            first[own[::-1]] = np.arange(len(own))[::-1]  # fancy assignment keeps the last write: the first segment
+            ok = first >= 0
+            h0 = h[first[ok]]
+            viol[ok, 6] = self.start_violation(np.where(dist_to(h0, (0.0, 0.0)) > 1e-12, course_deg(h0), np.nan))
         if self.scenario.goal.attack_course_deg is not None:
             course = np.full(B, np.nan)
             horiz = np.flatnonzero(dist_to(h, (0.0, 0.0)) > 1e-12)

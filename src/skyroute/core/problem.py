@@ -125,6 +125,12 @@ class Problem:
         c = self.cost
         return c.weights.turn * np.asarray(theta) / c.normalizer.turn_max + c.penalty_weight * c.turn_violation(theta)
 
+    def initial_objective(self, course_deg: np.ndarray) -> np.ndarray:
+        """Objective of leaving the start on first ``course_deg`` (vectorised; NaN course costs 0): the
+        penalty of a turn from ``start.course_deg`` beyond the turn limit (see ``CostModel.start_violation``)."""
+        c = self.cost
+        return c.penalty_weight * c.start_violation(np.atleast_1d(np.asarray(course_deg, float)))
+
     def terminal_objective(self, course_deg: np.ndarray) -> np.ndarray:
         """Objective of arriving with final ``course_deg`` (vectorised; NaN course costs 0)."""
         c = self.cost

@@ -3,7 +3,7 @@
 Each result's status is a :class:`ResultStatus`: a string enum whose truth value says whether the
 result carries a path that may be used, by one rule for all of them (as OMPL's ``PlannerStatus``: an
 exact or approximate solution is truthy). :func:`honest` is the other rule: a result whose path breaks
-a hard limit (collision, no-fly, turn, climb, altitude, attack, range) is never SUCCESS, it is
+a hard limit (collision, no-fly, turn, climb, altitude, attack, start course, range) is never SUCCESS, it is
 APPROXIMATE with the broken limits named.
 """
 

@@ -120,6 +120,8 @@ def walk(graph: ColonyGraph, problem: Problem, tau: np.ndarray, model: StepModel
                 flat = cur * k + slot
                 h_new = head_f.take(flat)
                 score += edge_f.take(flat) + turn_f.take(prev_h * H + h_new)
+                if step == 0:
+                    score += graph.initial.take(h_new)  # leaving the start: the turn from its course
                 prev_h, state = h_new, nxt * H + h_new
             cur = nxt
             if track_course:

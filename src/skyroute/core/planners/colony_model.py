@@ -36,11 +36,13 @@ class ColonyGraph:
     turn : (h, h) float, turn objective between heading classes (row/column 0 are zeros).
     turn_ok : (h, h) bool, the turn is within the cost model's turn limit (row/column 0: True).
     terminal : (h,) float, terminal objective of arriving with the last horizontal heading class.
+    initial : (h,) float, objective of leaving the start along a heading class (the start course's penalty).
     hops : (n,) float, fewest lattice steps to the goal (inf if unreachable).
     dist : (n,) float, straight-line distance to the goal (m).
     togo : (n,) float, lattice cost-to-go over ``edge_objective`` (objective units; inf if unreachable).
     unit : (n+1, k, dim) float, unit direction of each edge.
     per_metre : float, typical objective of one metre of straight flight (converts turns to metres).
+    start : int, the start node.
     """
 
     nbr: np.ndarray
@@ -49,11 +51,13 @@ class ColonyGraph:
     turn: np.ndarray
     turn_ok: np.ndarray
     terminal: np.ndarray
+    initial: np.ndarray
     hops: np.ndarray
     dist: np.ndarray
     togo: np.ndarray
     unit: np.ndarray
     per_metre: float
+    start: int
     _cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -74,6 +78,7 @@ class ColonyGraph:
             nbr3 = np.broadcast_to(self.nbr[:, None, :], shape)
             next_row = (nbr3 * H + self.heading[:, None, :]) * k
             gain = self.edge[:, None, :] + self.turn[:, self.heading].transpose(1, 0, 2)
+            gain[self.start, 0] += self.initial[self.heading[self.start]]  # the start state: no previous heading
             self._cache["lookup"] = (nbr3.ravel(), next_row.ravel(), gain.ravel())
         return self._cache["lookup"]
 
@@ -158,6 +163,8 @@ class ColonyGraph:
         terminal = np.zeros(keys.size + 1)
         terminal[0] = problem.terminal_objective(np.array([np.nan]))[0]
         terminal[1:] = problem.terminal_objective(np.degrees(rep) % 360.0)
+        initial = np.zeros(keys.size + 1)
+        initial[1:] = problem.initial_objective(np.degrees(rep) % 360.0)
 
         # Reverse searches from the goal: steps (walk cap, reachability) and cost-to-go (heuristic).
         from scipy.sparse import csr_matrix  # here, not at import: `skyroute validate` needs no scipy
@@ -170,7 +177,7 @@ class ColonyGraph:
         per_metre = float(np.median(e_obj[src, slot] / lat.edge_length[src, slot])) if src.size else 1.0
         if not (per_metre > 0 and math.isfinite(per_metre)):
             per_metre = 1.0  # all-zero weights: any positive exchange rate keeps the rule well defined
-        return cls(nbr, edge, heading, turn, turn_ok, terminal, hops, dist, togo, unit, per_metre)
+        return cls(nbr, edge, heading, turn, turn_ok, terminal, initial, hops, dist, togo, unit, per_metre, lat.start)
 
 
 def route_bias(graph: ColonyGraph, points: np.ndarray, route: np.ndarray, width: float) -> np.ndarray:

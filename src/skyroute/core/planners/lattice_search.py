@@ -97,6 +97,7 @@ def _heading_state_search(problem: Problem, max_transitions: int):
     frm = states[expand][s_idx]
     to = g.nbr.ravel()[flat] * H + hs
     w = g.edge.ravel()[flat] + g.turn[prev[expand][s_idx], hs]
+    w += np.where(frm == lat.start * H, g.initial[hs], 0.0)  # leaving the start: the turn from its course
     # Terminal transitions. The attack term scores the course of the path's last segment *with
     # horizontal extent* (CostModel.final_course), which a vertical edge into the goal does not have.
     # So when an attack course is required, a path that finishes with a vertical run up or down the
