@@ -168,3 +168,34 @@ def test_refined_3d_examples_meet_the_bank_radius_and_carry_times(name):
         tt = np.linspace(0, 1, 4001)[:, None]
         pts = np.vstack([w[k] + tt * (w[k + 1] - w[k]) for k in range(len(w) - 1)])
         assert np.min(pts[:, 2] - s.terrain.height(pts)) >= veh.altitude.min - 1e-3
+
+
+def _hill_world(start_z: float, goal_z: float) -> skyroute.Scenario:
+    """2 x 1 km over one hill, the altitude band 18-540 m above ground; start and goal at the given z."""
+    return scenario_from_dict({
+        "bounds": {"min": [0, 0, 0], "max": [2000, 1000, 600]},
+        "start": {"position": [100, 500, start_z]}, "goal": {"position": [1900, 400, goal_z]},
+        "vehicle": {"radius": 2.0, "speed": 35.0, "max_turn_deg": 45, "max_climb_deg": 20, "max_dive_deg": 20,
+                    "altitude": {"min": 18, "max": 540, "cruise": 90}},
+        "terrain": {"hills": [{"center": [1000, 500], "height": 120, "sigma": 250}]},
+    })
+
+
+def test_a_goal_just_above_the_altitude_floor_is_refined():
+    """A goal 0.05 m above the altitude floor sat under its last segment's floor (the floor adds the margin
+    and the box's higher ground), so IPOPT reported a feasible request infeasible."""
+    ground = 18.05 - float(_hill_world(60.0, 18.05).altitude_agl(np.array([[1900, 400, 18.05]]))[0])
+    s = _hill_world(60.0, ground + 18.05)
+    traj = skyroute.refine(skyroute.plan(s, "lattice"))
+    assert traj.report.status.value == "SUCCESS", traj.report.message
+    v = verify(s, traj.waypoints)
+    assert v.ok and v.altitude_min_m >= 18.0 - 1e-3
+    assert float(s.altitude_agl(s.goal_point[None])[0]) == pytest.approx(18.05)
+
+
+@pytest.mark.parametrize("start_z, goal_z, field", [(8.0, 60.0, "start.position"), (60.0, 560.0, "goal.position")])
+def test_an_end_outside_the_altitude_band_is_an_infeasible_request_named(start_z, goal_z, field):
+    traj = skyroute.refine(skyroute.plan(_hill_world(start_z, goal_z), "lattice"))
+    assert traj.report.status.value == "INFEASIBLE"
+    assert field in traj.report.message and "vehicle.altitude" in traj.report.message
+    assert traj.report.iterations == 0  # found before any solve

@@ -87,9 +87,10 @@ def check_options(*, n_waypoints: int | None = None, stages=STAGES, max_rounds: 
 def precheck(scenario: Scenario, l_min: float) -> str | None:
     """A reason the request is infeasible on its face, or None.
 
-    The final segment must arrive along a course within the attack tolerance and the first must leave
-    along the start course; if every such segment of length ``l_min`` (m) would begin (end) outside
-    the bounds or inside a shape, no trajectory exists. Cheap, conservative: None proves nothing.
+    Start and goal must lie in the altitude band (3D, within the verifier's 1 mm). The final segment must
+    arrive along a course within the attack tolerance and the first must leave along the start course;
+    if every such segment of length ``l_min`` (m) would begin (end) outside the bounds or inside a
+    shape, no trajectory exists. Cheap, conservative: None proves nothing.
     """
     lo, hi = scenario.bounds.lo, scenario.bounds.hi
     step = max(l_min, 1e-6 * float(np.max(hi - lo)))
@@ -101,6 +102,15 @@ def precheck(scenario: Scenario, l_min: float) -> str | None:
         return out
 
     goal, start = scenario.goal_point, scenario.start_point
+    band = scenario.vehicle.altitude
+    if scenario.dim == 3 and band is not None:
+        # Start and goal are fixed: one outside the altitude band puts every trajectory outside it.
+        agl = scenario.altitude_agl(np.vstack([start, goal]))
+        for name, a in zip(("start.position", "goal.position"), agl, strict=True):
+            if a < band.min - 1e-3 or a > band.max + 1e-3:
+                side, bound = ("below", f"vehicle.altitude.min = {band.min:g}") if a < band.min else ("above", f"vehicle.altitude.max = {band.max:g}")
+                return (f"{name} is {a:.2f} m above ground, {side} {bound} m: every trajectory from it leaves the "
+                        f"altitude band; move it into the band or widen the band")
     if scenario.goal.attack_course_deg is not None:
         a, tol = scenario.goal.attack_course_deg, scenario.goal.attack_tolerance_deg
         c = np.radians(np.linspace(a - tol, a + tol, 73))

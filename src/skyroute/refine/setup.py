@@ -166,6 +166,12 @@ class Setup:
                 floor, ceiling = f, c
             ok = f <= z_low
             delta[ok], floor[ok], ceiling[ok] = level, f[ok], c[ok]
+        # Start and goal are fixed: where one sits under its segment's floor (a goal 0.07 m above the
+        # altitude floor, under the margin and the box's higher ground), that row could never hold and IPOPT
+        # called a feasible request infeasible. The floor drops to the endpoint there; the sampled altitude
+        # rows and the verifier still hold the segment to the band.
+        floor[0], floor[-1] = min(floor[0], q[0, 2]), min(floor[-1], q[-1, 2])
+        ceiling[0], ceiling[-1] = max(ceiling[0], q[0, 2]), max(ceiling[-1], q[-1, 2])
         p[lay["ground_floor"]] = floor
         p[lay["ground_ceiling"]] = ceiling
         reach = np.minimum(np.r_[delta[0], delta], np.r_[delta, delta[-1]])  # per waypoint: both segments' boxes
