@@ -235,3 +235,20 @@ def test_no_false_ok_on_the_narrow_peak_world():
         if agl.min() < 0:
             assert not v.collision_free
     assert rejected > 40
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(st.integers(0, 10_000))
+def test_hills_surface_is_the_height_and_its_slope(seed):
+    """The closed-form slopes of analytic hills match central differences of the height, and the height
+    is the height: the ground's distance uses them at every sample of a 3D lattice's edges."""
+    rng = np.random.default_rng(seed)
+    hills = [{"center": rng.uniform(0, 1000, 2).tolist(), "height": float(rng.uniform(10, 300)),
+              "sigma": float(rng.uniform(50, 400))} for _ in range(int(rng.integers(1, 5)))]
+    t = Terrain(hills=hills, base=float(rng.uniform(-20, 20)))
+    xy = rng.uniform(-200, 1200, (200, 2))
+    h, hx, hy = t.surface(xy)
+    np.testing.assert_array_equal(h, t.height(xy))
+    e = 1e-3
+    np.testing.assert_allclose(hx, (t.height(xy + [e, 0]) - t.height(xy - [e, 0])) / (2 * e), rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(hy, (t.height(xy + [0, e]) - t.height(xy - [0, e])) / (2 * e), rtol=1e-5, atol=1e-7)

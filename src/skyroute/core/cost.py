@@ -157,7 +157,10 @@ class CostModel:
         cpts = np.vstack([pts, a, b]) if endpoints else pts
         r = s.vehicle.radius
         cap = self.influence + r  # beyond the influence distance only "no contact" matters
-        c_obs = s.obstacle_sdf(cpts, cap) - r
+        # The ground under the samples once, for the clearance, the cruise term and the band alike.
+        surface = s.terrain.surface(cpts) if s.terrain is not None and s.dim == 3 else None
+        agl = cpts[:, 2] - (surface[0] if surface is not None else 0.0) if s.dim == 3 else None
+        c_obs = s.obstacle_sdf(cpts, cap, surface) - r
         c_nf = s.no_fly_sdf(cpts, cap) - r
         n_s = len(pts)
         inf = self.influence
@@ -169,7 +172,7 @@ class CostModel:
             per.append(self._threat_field(pts))
             cols.append(3)
         if s.dim == 3 and s.vehicle.altitude is not None:
-            per.append(np.abs(s.altitude_agl(pts) - s.vehicle.altitude.cruise))
+            per.append(np.abs(agl[:n_s] - s.vehicle.altitude.cruise))
             cols.append(2)
         for col, values in zip(cols, per, strict=True):
             raw[:, col] = L * np.add.reduceat(values, starts) / M
@@ -184,7 +187,7 @@ class CostModel:
             viol[:, 3] = self.climb_violation(seg)
             if s.vehicle.altitude is not None:
                 ex = np.zeros(m)
-                np.maximum.at(ex, seg_all, self._altitude_excursion(cpts))
+                np.maximum.at(ex, seg_all, self._altitude_excursion(cpts, agl))
                 viol[:, 4] = ex
         return raw, viol
 
@@ -200,10 +203,11 @@ class CostModel:
         c = self.scenario.boundary_distance(pts) - self.scenario.vehicle.radius
         return np.clip(1.0 - c / self.boundary_margin, 0.0, 1.0)
 
-    def _altitude_excursion(self, pts: np.ndarray) -> np.ndarray:
-        """Height above ground outside the altitude band, as a fraction of the band's width (3D, band set)."""
+    def _altitude_excursion(self, pts: np.ndarray, agl: np.ndarray | None = None) -> np.ndarray:
+        """Height above ground outside the altitude band, as a fraction of the band's width (3D, band set);
+        ``agl``: the points' altitudes above ground, if the caller has them."""
         band = self.scenario.vehicle.altitude
-        agl = self.scenario.altitude_agl(pts)
+        agl = self.scenario.altitude_agl(pts) if agl is None else agl
         return np.maximum(0.0, np.maximum(band.min - agl, agl - band.max)) / (band.max - band.min)
 
     def climb_violation(self, seg: np.ndarray) -> np.ndarray:

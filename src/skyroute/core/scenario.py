@@ -303,10 +303,11 @@ class Scenario(_Model):
         extent = float(np.min(self.bounds.hi[:2] - self.bounds.lo[:2]))
         return min(sizes + [extent])
 
-    def obstacle_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
-        """Signed distance (m) to the nearest obstacle (terrain included), (n,); exact below ``cap``."""
+    def obstacle_sdf(self, points: np.ndarray, cap: float | None = None, surface: tuple | None = None) -> np.ndarray:
+        """Signed distance (m) to the nearest obstacle (terrain included), (n,); exact below ``cap``.
+        ``surface``: the points' ``terrain.surface``, if the caller has it."""
         # The ground first: costly shapes then skip the points it is already nearer than.
-        ground = None if self.terrain is None else self.terrain.sdf(points)
+        ground = None if self.terrain is None else self.terrain.sdf(points, surface)
         return union_sdf(self.obstacles, points, cap, self.zlim, start=ground)
 
     def no_fly_sdf(self, points: np.ndarray, cap: float | None = None) -> np.ndarray:
@@ -323,9 +324,11 @@ class Scenario(_Model):
         Positive inside, negative outside (the distance to the x-y rectangle's edges, not to the floor or
         ceiling: those belong to the altitude band).
         """
-        p = np.asarray(points, float).reshape(-1, self.dim)[:, :2]
-        lo, hi = self.bounds.lo[:2], self.bounds.hi[:2]
-        return np.minimum(p - lo, hi - p).min(axis=1)
+        p = np.asarray(points, float).reshape(-1, self.dim)
+        lo, hi = self.bounds.lo, self.bounds.hi
+        # Column arithmetic: a row-wise min over (n, 2) was the slowest step of a 3D lattice's edge costs.
+        x, y = p[:, 0], p[:, 1]
+        return np.minimum(np.minimum(x - lo[0], hi[0] - x), np.minimum(y - lo[1], hi[1] - y))
 
     def altitude_agl(self, points: np.ndarray) -> np.ndarray:
         """Altitude (m) above ground (terrain) or above z = 0, for 3D points."""

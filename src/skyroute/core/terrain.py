@@ -107,16 +107,41 @@ class Terrain(_Model):
             x, y, z = grid
             interp = RegularGridInterpolator((y, x), z, bounds_error=False, fill_value=None)
             h = h + interp(xy[:, ::-1])
+        x, y = xy[:, 0], xy[:, 1]
         for hill in self.hills:
-            r2 = np.sum((xy - np.asarray(hill.center)) ** 2, axis=1)
-            h = h + hill.height * np.exp(-0.5 * r2 / hill.sigma**2)
+            # Column arithmetic, the same numbers as a row-wise sum of squares at a quarter of the time
+            # (a 3D lattice's edge costs evaluate the ground at 10^7 points).
+            dx, dy = x - hill.center[0], y - hill.center[1]
+            h = h + hill.height * np.exp(-0.5 * (dx * dx + dy * dy) / hill.sigma**2)
         return h
 
-    def sdf(self, points: np.ndarray) -> np.ndarray:
-        """First-order signed distance to the ground (m): vertical gap scaled by the slope."""
-        p = np.asarray(points, float)
-        h = self.height(p)
+    def surface(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ground height (m) and its slopes ``dh/dx``, ``dh/dy`` at points ``xy`` (n, >=2).
+
+        Hills alone: in closed form, one exponential per hill and point (central differences took five
+        heights, most of a 3D lattice's edge costs). A heightmap: central differences of :meth:`height`
+        (1 mm apart, the cell's slope inside a cell).
+        """
+        p = np.asarray(xy, float).reshape(-1, np.asarray(xy).shape[-1])
+        if getattr(self, "_grid", None) is None:
+            x, y = p[:, 0], p[:, 1]
+            h = np.full(len(p), self.base)
+            hx, hy = np.zeros(len(p)), np.zeros(len(p))
+            for hill in self.hills:
+                dx, dy = x - hill.center[0], y - hill.center[1]
+                bump = hill.height * np.exp(-0.5 * (dx * dx + dy * dy) / hill.sigma**2)
+                h = h + bump
+                hx -= bump * dx / hill.sigma**2
+                hy -= bump * dy / hill.sigma**2
+            return h, hx, hy
         eps = 1e-3
         hx = (self.height(p[:, :2] + [eps, 0]) - self.height(p[:, :2] - [eps, 0])) / (2 * eps)
         hy = (self.height(p[:, :2] + [0, eps]) - self.height(p[:, :2] - [0, eps])) / (2 * eps)
+        return self.height(p), hx, hy
+
+    def sdf(self, points: np.ndarray, surface: tuple | None = None) -> np.ndarray:
+        """First-order signed distance to the ground (m): vertical gap scaled by the slope; ``surface``,
+        the points' :meth:`surface` if the caller has it."""
+        p = np.asarray(points, float)
+        h, hx, hy = self.surface(p) if surface is None else surface
         return (p[:, 2] - h) / np.sqrt(1.0 + hx**2 + hy**2)
