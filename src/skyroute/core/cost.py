@@ -157,9 +157,10 @@ class CostModel:
         cpts = np.vstack([pts, a, b]) if endpoints else pts
         r = s.vehicle.radius
         cap = self.influence + r  # beyond the influence distance only "no contact" matters
-        # The ground under the samples once, for the clearance, the cruise term and the band alike.
-        surface = s.terrain.surface(cpts) if s.terrain is not None and s.dim == 3 else None
-        agl = cpts[:, 2] - (surface[0] if surface is not None else 0.0) if s.dim == 3 else None
+        surface = agl = None
+        if s.dim == 3:  # the ground under the samples once, for the clearance, the cruise term and the band
+            surface = s.terrain.surface(cpts) if s.terrain is not None else None
+            agl = cpts[:, 2] - (surface[0] if surface is not None else 0.0)
         c_obs = s.obstacle_sdf(cpts, cap, surface) - r
         c_nf = s.no_fly_sdf(cpts, cap) - r
         n_s = len(pts)
