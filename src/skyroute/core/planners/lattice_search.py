@@ -24,7 +24,8 @@ class LatticeSearch(Planner):
     only for the unclipped sum). Where the direction-augmented graph would exceed ``max_transitions``,
     it runs node Dijkstra on the per-edge terms only and says so in ``extra['exact'] = False``.
     A path ends at its first arrival at the goal; a final vertical run onto the goal is scored, like
-    the CostModel does, by the course of the last segment with horizontal extent.
+    the CostModel does, by the course of the last segment with horizontal extent; the first edge is
+    charged its turn from ``start.course_deg`` beyond the turn limit, as the CostModel charges it.
     """
 
     name = "lattice"
@@ -73,7 +74,7 @@ def _heading_state_search(problem: Problem, max_transitions: int):
 
     State ``node * H + h``: at ``node`` having arrived along an edge of heading class ``h`` (0: the
     start, or a vertical edge, after which the next turn costs 0 as in the CostModel). Heading classes
-    and their turn/terminal tables are the colonies' (:class:`ColonyGraph`). Returns ``(nodes,
+    and their turn, terminal and initial (start course) tables are the colonies' (:class:`ColonyGraph`). Returns ``(nodes,
     objective, transitions)``; nodes None when the goal is unreachable or the graph would have more
     than ``max_transitions`` transitions (it is then not built).
     """
