@@ -69,7 +69,8 @@ class ColonyGraph:
         """Flat tables per (node, previous heading, slot) for the walk's fast path, built once.
 
         Returns the neighbour, the table row it leads to (``(neighbour * H + heading) * k``) and the
-        score increment (edge objective plus the turn objective from the previous heading).
+        score increment (edge objective plus the turn objective from the previous heading; from the start
+        state, the start course's penalty instead, see ``initial``).
         """
         if "lookup" not in self._cache:
             n1, k = self.nbr.shape
