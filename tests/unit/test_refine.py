@@ -136,6 +136,26 @@ def test_prune_and_smooth_keep_the_margin():
     assert world.path_clear(sm.waypoints)
 
 
+@pytest.mark.parametrize("name", ["paper_2d", "shapes_2d", "mesh_box"])
+def test_batched_shortcut_decisions_equal_one_at_a_time(name):
+    """Pruning decides candidate shortcuts in batches; each decision is the one a lone evaluation of
+    that candidate gives (cost test, analytic clearance or FCL), so batching never changes a path."""
+    from skyroute.refine.resample import _additive_coefficients, _Shortcuts
+
+    plan = _plan(skyroute.load_scenario(EXAMPLES / f"{name}.toml"))
+    problem = plan.problem
+    p = np.asarray(plan.waypoints, float)
+    coef = _additive_coefficients(problem.cost)
+    rng = np.random.default_rng(0)
+    batched = _Shortcuts(p, problem.world, 0.05, problem.cost, coef)
+    for i in rng.choice(len(p) - 1, size=min(6, len(p) - 1), replace=False):
+        js = list(range(int(i) + 1, len(p)))
+        batched.prefetch(int(i), js)
+        for j in rng.choice(js, size=min(8, len(js)), replace=False):
+            alone = _Shortcuts(p, problem.world, 0.05, problem.cost, coef)
+            assert batched.known[int(i), int(j)] == alone.clear(int(i), int(j))
+
+
 def test_mesh_obstacle_uses_fcl_half_space_cuts():
     scenario = skyroute.load_scenario(EXAMPLES / "mesh_box.toml")
     plan = _plan(scenario, resolution=10.0)
