@@ -514,8 +514,9 @@ def test_segments_inside_a_solid_are_not_clear():
 @pytest.mark.parametrize("dim", [2, 3])
 @pytest.mark.parametrize("seed", range(5))
 def test_union_of_many_cheap_shapes_at_once_equals_the_minimum_of_each(dim, seed):
-    """union_sdf evaluates boxes and balls of one kind together (batch_sdf); the values are bit for bit
-    each shape's own sdf, minimised, for boxes with and without z bounds, inside and outside."""
+    """union_sdf evaluates boxes and balls of one kind together (``batch``); the values are bit for bit
+    each shape's own sdf, minimised, for boxes with and without z bounds, inside and outside, and the
+    same again from the grouping it caches for a tuple of shapes (a scenario's)."""
     rng = np.random.default_rng(seed)
     shapes = []
     for _ in range(int(rng.integers(2, 40))):
@@ -531,6 +532,8 @@ def test_union_of_many_cheap_shapes_at_once_equals_the_minimum_of_each(dim, seed
     p = rng.uniform(-5, 55, (3000, dim))
     expected = np.min([s.sdf(p) for s in shapes], axis=0)
     assert np.array_equal(union_sdf(shapes, p), expected)
+    frozen = tuple(shapes)
+    assert np.array_equal(union_sdf(frozen, p), expected) and np.array_equal(union_sdf(frozen, p), expected)
     capped = union_sdf(shapes, p, cap=2.0)
     assert np.array_equal(capped[expected < 2.0], expected[expected < 2.0])
     assert np.all(capped[expected >= 2.0] >= 2.0 - 1e-12)

@@ -378,11 +378,9 @@ class CostModel:
         if self.scenario.start.course_deg is not None:
             # The vehicle leaves the start on its course: the first segment turns from it, as a waypoint's
             # turn does (a first segment without horizontal extent has no course and turns nothing).
-            first = np.full(B, -1)
-            first[own[::-1]] = np.arange(len(own))[::-1]  # fancy assignment keeps the last write: the first segment
-            ok = first >= 0
-            h0 = h[first[ok]]
-            viol[ok, 6] = self.start_violation(np.where(dist_to(h0, (0.0, 0.0)) > 1e-12, course_deg(h0), np.nan))
+            paths_, first = np.unique(own, return_index=True)  # each path's first non-degenerate segment
+            h0 = h[first]
+            viol[paths_, 6] = self.start_violation(np.where(dist_to(h0, (0.0, 0.0)) > 1e-12, course_deg(h0), np.nan))
         if self.scenario.goal.attack_course_deg is not None:
             course = np.full(B, np.nan)
             horiz = np.flatnonzero(dist_to(h, (0.0, 0.0)) > 1e-12)

@@ -83,13 +83,9 @@ class _Ball(Shape):
         return balls_sdf(np.asarray([self.center], float), np.array([self.radius]), _as_points(points, len(self.center)))
 
     @staticmethod
-    def batch_sdf(balls, p: np.ndarray) -> np.ndarray:
-        """Distance (m) from points (n, d) to the nearest of ``balls``, (n,), in one pass."""
-        return _Ball.batch(balls, p.shape[1])(p)
-
-    @staticmethod
     def batch(balls, dim: int):
-        """``batch_sdf`` for points of dimension ``dim``, the balls' arrays stacked once."""
+        """A function: distance (m) from points (n, dim) to the nearest of ``balls``, (n,), in one pass
+        (the balls' arrays stacked once)."""
         centres, radii = np.array([b.center for b in balls], float), np.array([b.radius for b in balls])
         return lambda p: balls_sdf(centres, radii, p)
 
@@ -141,13 +137,9 @@ class Box(Shape):
         return boxes_sdf(lo[None], hi[None], p)
 
     @staticmethod
-    def batch_sdf(boxes, p: np.ndarray) -> np.ndarray:
-        """Distance (m) from points (n, d) to the nearest of ``boxes``, (n,), in one pass."""
-        return Box.batch(boxes, p.shape[1])(p)
-
-    @staticmethod
     def batch(boxes, dim: int):
-        """``batch_sdf`` for points of dimension ``dim``, the boxes' corners stacked once."""
+        """A function: distance (m) from points (n, dim) to the nearest of ``boxes``, (n,), in one pass
+        (the boxes' corners stacked once)."""
         corners = [b._corners(dim) for b in boxes]
         lo, hi = np.array([c[0] for c in corners]), np.array([c[1] for c in corners])
         return lambda p: boxes_sdf(lo, hi, p)

@@ -43,12 +43,16 @@ def default_resolution(scenario: Scenario, target_nodes: int | None = None) -> f
     # Round up to a 1-2-2.5-5 number so lattices stay on readable coordinates, and on up that ladder
     # while the lattice would exceed the limits: a default must never be refused (a 6 x 3 km world with
     # 60 m shapes asked for 50 m and 4.09 GB). Only an explicit resolution meets the limit's error.
-    mag = 10 ** math.floor(math.log10(res))
-    res = float(min((m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= res * 0.999), default=10 * mag))
+    res = _ladder(res, 0.999)
     while not _fits(scenario, res):
-        mag = 10 ** math.floor(math.log10(res) + 1e-9)
-        res = float(min(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag > res * 1.001))
+        res = _ladder(res, 1.001)
     return res
+
+
+def _ladder(res: float, above: float) -> float:
+    """The smallest 1-2-2.5-5 number (m) at or beyond ``above * res``."""
+    mag = 10 ** math.floor(math.log10(res) + 1e-9)  # 1000 is 10^3, not 10^2.999...
+    return float(min((m * mag for m in (1, 2, 2.5, 5, 10, 20) if m * mag >= res * above)))
 
 
 def _fits(scenario: Scenario, resolution: float) -> bool:

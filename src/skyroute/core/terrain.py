@@ -107,13 +107,25 @@ class Terrain(_Model):
             x, y, z = grid
             interp = RegularGridInterpolator((y, x), z, bounds_error=False, fill_value=None)
             h = h + interp(xy[:, ::-1])
+        return self._add_hills(h, xy)[0]
+
+    def _add_hills(self, h: np.ndarray, xy: np.ndarray, slopes: bool = False):
+        """``h`` plus the hills' heights at ``xy`` (n, >=2), and with ``slopes`` their ``dh/dx``, ``dh/dy``
+        (closed form, from the same exponential; else None)."""
         x, y = xy[:, 0], xy[:, 1]
+        hx = hy = None
+        if slopes:
+            hx, hy = np.zeros(len(xy)), np.zeros(len(xy))
         for hill in self.hills:
             # Column arithmetic, the same numbers as a row-wise sum of squares at a quarter of the time
             # (a 3D lattice's edge costs evaluate the ground at 10^7 points).
             dx, dy = x - hill.center[0], y - hill.center[1]
-            h = h + hill.height * np.exp(-0.5 * (dx * dx + dy * dy) / hill.sigma**2)
-        return h
+            bump = hill.height * np.exp(-0.5 * (dx * dx + dy * dy) / hill.sigma**2)
+            h = h + bump
+            if slopes:
+                hx -= bump * dx / hill.sigma**2
+                hy -= bump * dy / hill.sigma**2
+        return h, hx, hy
 
     def surface(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ground height (m) and its slopes ``dh/dx``, ``dh/dy`` at points ``xy`` (n, >=2).
@@ -124,16 +136,7 @@ class Terrain(_Model):
         """
         p = np.asarray(xy, float).reshape(-1, np.asarray(xy).shape[-1])
         if getattr(self, "_grid", None) is None:
-            x, y = p[:, 0], p[:, 1]
-            h = np.full(len(p), self.base)
-            hx, hy = np.zeros(len(p)), np.zeros(len(p))
-            for hill in self.hills:
-                dx, dy = x - hill.center[0], y - hill.center[1]
-                bump = hill.height * np.exp(-0.5 * (dx * dx + dy * dy) / hill.sigma**2)
-                h = h + bump
-                hx -= bump * dx / hill.sigma**2
-                hy -= bump * dy / hill.sigma**2
-            return h, hx, hy
+            return self._add_hills(np.full(len(p), self.base), p, slopes=True)
         eps = 1e-3
         hx = (self.height(p[:, :2] + [eps, 0]) - self.height(p[:, :2] - [eps, 0])) / (2 * eps)
         hy = (self.height(p[:, :2] + [0, eps]) - self.height(p[:, :2] - [0, eps])) / (2 * eps)

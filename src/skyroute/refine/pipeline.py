@@ -84,10 +84,10 @@ def check_options(*, n_waypoints: int | None = None, stages=STAGES, max_rounds: 
     _check_options(n_waypoints, stages, max_rounds, margin, time_limit, max_iterations)
 
 
-def precheck(scenario: Scenario, l_min: float) -> str | None:
+def precheck(scenario: Scenario, l_min: float, tolerances: Tolerances | None = None) -> str | None:
     """A reason the request is infeasible on its face, or None.
 
-    Start and goal must lie in the altitude band (3D, within the verifier's 1 mm). The final segment must
+    Start and goal must lie in the altitude band (3D, within the verifier's ``tolerances.altitude_m``). The final segment must
     arrive along a course within the attack tolerance and the first must leave along the start course;
     if every such segment of length ``l_min`` (m) would begin (end) outside the bounds or inside a
     shape, no trajectory exists. Cheap, conservative: None proves nothing.
@@ -102,12 +102,12 @@ def precheck(scenario: Scenario, l_min: float) -> str | None:
         return out
 
     goal, start = scenario.goal_point, scenario.start_point
-    band = scenario.vehicle.altitude
+    band, tol = scenario.vehicle.altitude, (tolerances or Tolerances()).altitude_m
     if scenario.dim == 3 and band is not None:
         # Start and goal are fixed: one outside the altitude band puts every trajectory outside it.
         agl = scenario.altitude_agl(np.vstack([start, goal]))
         for name, a in zip(("start.position", "goal.position"), agl, strict=True):
-            if a < band.min - 1e-3 or a > band.max + 1e-3:
+            if a < band.min - tol or a > band.max + tol:
                 side, bound = ("below", f"vehicle.altitude.min = {band.min:g}") if a < band.min else ("above", f"vehicle.altitude.max = {band.max:g}")
                 return (f"{name} is {a:.2f} m above ground, {side} {bound} m: every trajectory from it leaves the "
                         f"altitude band; move it into the band or widen the band")
@@ -207,7 +207,7 @@ def refine(plan: Plan, *, n_waypoints: int | None = None, stages: tuple[str, ...
     ref_len = path_length(start_path)
     l_min = max(s_min, 0.01 * ref_len / (n - 1))
     nlp = _NlpOutcome()
-    reason = precheck(scenario, l_min)
+    reason = precheck(scenario, l_min, run.tol)
     if reason is not None:
         nlp.infeasible, nlp.binding, nlp.message = True, reason, f"infeasible request: {reason}"
     elif "nlp" in stages:
