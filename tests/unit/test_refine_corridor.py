@@ -214,15 +214,21 @@ def test_slots_hold_the_nearest_piece_of_each_shape_before_a_second_piece_of_one
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_prism_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
-    """The corridor takes convex prism pieces (a ring's cover, a split U) in one array pass; the slots,
-    the distances and, for segments that miss their piece, the planes are those of the per-piece search
-    (whose normals are central differences of the SDF: normals 1e-5 apart at most, offsets 1e-4 m in a
-    20 m world)."""
+def test_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
+    """The corridor takes convex prism pieces (a ring's cover, a split U), boxes, circles, spheres and
+    cylinders in one array pass per kind; the slots, the distances and, for segments that miss their
+    piece, the planes are those of the per-piece search (whose normals are central differences of the
+    SDF: normals 1e-5 apart at most, offsets 1e-4 m in a 20 m world; in 3D its boxes and cylinders
+    come from a zoom along the segment: distances 1e-7 m, normals
+    2e-4, offsets 5e-3 m)."""
     z = {} if dim == 2 else {"z_min": 2.0, "z_max": 12.0}
+    round_shapes = ([{"type": "circle", "center": [4, 15], "radius": 2.0}] if dim == 2 else
+                    [{"type": "sphere", "center": [4, 15, 8], "radius": 2.0},
+                     {"type": "cylinder", "center": [15, 15], "radius": 1.5, "z_min": 3.0, "z_max": 10.0}])
+    box = {"type": "box", "min": [2, 2] + ([4] if dim == 3 else []), "max": [6, 5] + ([9] if dim == 3 else [])}
     scenario = _world([{"type": "annulus", "center": [10, 10], "r_inner": 2.0, "r_outer": 4.0, **z},
                        {"type": "prism", "vertices": [[13, 1], [18, 1], [18, 6], [17, 6], [17, 2], [14, 2], [14, 6],
-                                                      [13, 6]], **z}], dim)
+                                                      [13, 6]], **z}, box, *round_shapes], dim)
     rng = np.random.default_rng(dim)
     for _ in range(25):
         path = rng.uniform(0, 20, (10, dim))
@@ -230,13 +236,27 @@ def test_prism_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
             path[:, 2] = rng.uniform(0, 16)  # in the band, or over it (the search)
         corridor = Corridor(scenario, slots=3, reach=6.0)
         planes, dist, chosen = corridor.planes(path)
-        corridor._prisms = {}  # every piece through the per-piece search
+        corridor._prisms, corridor._round = {}, []  # every piece through the per-piece search
         planes_1, dist_1, chosen_1 = corridor.planes(path)
         # The slots hold pieces at the same distances (adjacent pieces at equal distances, touching at a
         # shared vertex, may trade places).
-        np.testing.assert_allclose(dist, dist_1, atol=1e-9)
+        np.testing.assert_allclose(dist, dist_1, atol=1e-9 if dim == 2 else 1e-6)
         same = np.array([[(c + [None] * 3)[k] == (c1 + [None] * 3)[k] for k in range(3)]
                          for c, c1 in zip(chosen, chosen_1, strict=True)])
         miss = same & np.isfinite(dist) & (dist > 1e-6)
-        np.testing.assert_allclose(planes[miss][:, :-1], planes_1[miss][:, :-1], atol=1e-5)
-        np.testing.assert_allclose(planes[miss][:, -1], planes_1[miss][:, -1], atol=1e-4)
+        np.testing.assert_allclose(planes[miss][:, :-1], planes_1[miss][:, :-1], atol=1e-5 if dim == 2 else 1e-3)
+        np.testing.assert_allclose(planes[miss][:, -1], planes_1[miss][:, -1], atol=1e-4 if dim == 2 else 1e-2)
+
+
+def test_a_segment_through_a_box_is_not_called_clear():
+    """The closed-form polygon distance holds for segments that miss the polygon; one crossing a box
+    through its middle was given +70 m and a plane offset as if clear (found on shapes_3d)."""
+    scenario = skyroute.load_scenario(EXAMPLES / "shapes_3d.toml")
+    corridor = Corridor(scenario, slots=3, reach=600.0)
+    a, b = np.array([708.9069619, 1164.20019535, 75.47459815]), np.array([2903.5234551, 263.30366028, 474.11005003])
+    _, dist, chosen = corridor.planes(np.array([a, b]))
+    block = next(j for j in chosen[0] if corridor.pieces[j].label == "box 'block'")
+    t = np.linspace(0, 1, 20001)[:, None]
+    depth = float(np.min(corridor.pieces[block].shape.sdf(a + t * (b - a))))
+    assert depth == pytest.approx(-150.0, abs=0.1)
+    assert dist[0, chosen[0].index(block)] == pytest.approx(depth, abs=0.05)  # the samples are 0.1 m apart

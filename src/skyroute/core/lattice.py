@@ -52,7 +52,7 @@ def default_resolution(scenario: Scenario, target_nodes: int | None = None) -> f
 def _ladder(res: float, above: float) -> float:
     """The smallest 1-2-2.5-5 number (m) at or beyond ``above * res``."""
     mag = 10 ** math.floor(math.log10(res) + 1e-9)  # 1000 is 10^3, not 10^2.999...
-    return float(min((m * mag for m in (1, 2, 2.5, 5, 10, 20) if m * mag >= res * above)))
+    return float(min(m * mag for m in (1, 2, 2.5, 5, 10, 20) if m * mag >= res * above))
 
 
 def _fits(scenario: Scenario, resolution: float) -> bool:

@@ -282,6 +282,25 @@ def _polygons_nearest(V: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.where(inside, -dist, dist), foot[rows, k]
 
 
+def _segments_cross(V: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each 2D segment a[k]-b[k] meets its own convex polygon V[k] (P, n, 2): an endpoint inside
+    or on it, or a crossing of one of its edges (boundary contacts count as meeting)."""
+    e = np.roll(V, -1, axis=1) - V
+
+    def side(p):  # (P, n): which side of each edge p lies on (> 0 left)
+        w = p[:, None, :] - V
+        return e[..., 0] * w[..., 1] - e[..., 1] * w[..., 0]
+
+    sa, sb = side(a), side(b)
+    inside = (np.all(sa >= 0, axis=1) | np.all(sa <= 0, axis=1)) | (np.all(sb >= 0, axis=1) | np.all(sb <= 0, axis=1))
+    s = b - a
+    w0, w1 = V - a[:, None, :], np.roll(V, -1, axis=1) - a[:, None, :]
+    o0 = s[:, None, 0] * w0[..., 1] - s[:, None, 1] * w0[..., 0]  # edge ends either side of the segment's line
+    o1 = s[:, None, 0] * w1[..., 1] - s[:, None, 1] * w1[..., 0]
+    crossing = (sa * sb <= 0) & (o0 * o1 <= 0)
+    return inside | np.any(crossing, axis=1)
+
+
 def _prism_planes(V: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each segment a[k]-b[k] and its convex prism's polygon V[k] (segments within the prism's height
     band, so the distance is the polygon's in the plane): signed distance (P,), supporting plane (P,
@@ -295,10 +314,42 @@ def _prism_planes(V: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarr
     t = _polygon_nearest_t(V, a[:, :2], (b - a)[:, :2])
     q = a + t[:, None] * (b - a)
     d, foot = _polygons_nearest(V, q[:, :2])
-    ok = d > 1e-9 * np.maximum(1.0, np.abs(q[:, :2]).max(axis=1))
+    # The nearest point holds for segments that miss the polygon only: one that crosses it had a
+    # positive distance and a plane offset as if clear (a box crossed through its middle: +70 m).
+    ok = (d > 1e-9 * np.maximum(1.0, np.abs(q[:, :2]).max(axis=1))) & ~_segments_cross(V, a[:, :2], b[:, :2])
     n = np.zeros((len(a), dim))
     n[:, :2] = (q[:, :2] - foot) / np.where(ok, d, 1.0)[:, None]
     beta = np.einsum("pj,pj->p", n[:, :2], foot)
+    return d, np.concatenate([n, beta[:, None]], axis=1), ok
+
+
+def _height_band(shape: Shape) -> tuple[float | None, float | None]:
+    """``(z_min, z_max)`` of a vertical prism, box or cylinder in 3D (None: unbounded that way)."""
+    if isinstance(shape, Box):
+        return (shape.min[2], shape.max[2]) if len(shape.min) == 3 else (None, None)
+    return shape.z_min, shape.z_max
+
+
+def _round_planes(C: np.ndarray, R: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each segment a[k]-b[k] and its ball or vertical cylinder (centre C[k] of size 2 or 3, radius
+    R[k]; a cylinder's segments within its height band): signed distance (P,), supporting plane (P,
+    dim+1) through the nearest point, and whether the segment misses the piece (False: use the search).
+
+    The point of the segment nearest the centre (in the centre's coordinates) is nearest the piece, and
+    the plane normal to the gap through the surface point ``C + R n`` supports it: what
+    :func:`nearest_on_segments` and :func:`_tangent_planes` give one piece at a time, in closed form.
+    """
+    dim, k = a.shape[1], C.shape[1]
+    e = b - a
+    ee = np.maximum(np.einsum("pj,pj->p", e[:, :k], e[:, :k]), 1e-300)
+    t = np.clip(np.einsum("pj,pj->p", C - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
+    w = a[:, :k] + t[:, None] * e[:, :k] - C
+    gap = np.sqrt(np.einsum("pj,pj->p", w, w))
+    d = gap - R
+    ok = d > 1e-9 * np.maximum(1.0, np.abs(C).max(axis=1))
+    n = np.zeros((len(a), dim))
+    n[:, :k] = w / np.where(ok, gap, 1.0)[:, None]
+    beta = np.einsum("pj,pj->p", n[:, :k], C) + R
     return d, np.concatenate([n, beta[:, None]], axis=1), ok
 
 
@@ -323,17 +374,32 @@ class Corridor:
         self._forced: set[tuple[int, int]] = set()  # (segment, piece) pairs kept whatever their distance
         # Convex prism pieces by vertex count (a ring's cover, a split U): planes() takes each group at
         # once; one call per piece cost 2 ms, most of a round's corridor on worlds with such shapes.
+        # Boxes are prisms with four vertices here. Circles, spheres and vertical cylinders are grouped by
+        # centre size, and their planes come in closed form: one call per piece cost 0.7 ms, about 10% of
+        # a 2D re-solve on the random suite.
         groups: dict[int, list[int]] = {}
+        polygons: dict[int, np.ndarray] = {}
+        round_groups: dict[int, list[int]] = {}
         self._band = np.tile([-np.inf, np.inf], (len(self.pieces), 1))
         for j, pc in enumerate(self.pieces):
-            if isinstance(pc.shape, Prism):
-                groups.setdefault(len(pc.shape.vertices), []).append(j)
-                if self.dim == 3:
-                    self._band[j] = [-np.inf if pc.shape.z_min is None else pc.shape.z_min,
-                                     np.inf if pc.shape.z_max is None else pc.shape.z_max]
+            shape = pc.shape
+            if isinstance(shape, Prism | Box | Cylinder) and self.dim == 3:
+                lo, hi = _height_band(shape)
+                self._band[j] = [-np.inf if lo is None else lo, np.inf if hi is None else hi]
+            if isinstance(shape, Prism):
+                polygons[j] = np.asarray(shape.vertices, float)
+            elif isinstance(shape, Box):
+                (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
+                polygons[j] = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+            elif isinstance(shape, Circle | Sphere | Cylinder):
+                round_groups.setdefault(len(shape.center), []).append(j)
+            if j in polygons:
+                groups.setdefault(len(polygons[j]), []).append(j)
         # vertex count -> (piece indices, their polygons stacked (pieces, vertices, 2))
-        self._prisms = {k: (np.array(js), np.array([self.pieces[j].shape.vertices for j in js], float))
-                        for k, js in groups.items()}
+        self._prisms = {k: (np.array(js), np.array([polygons[j] for j in js])) for k, js in groups.items()}
+        # centre size -> (piece indices, centres (pieces, size), radii)
+        self._round = [(np.array(js), np.array([self.pieces[j].shape.center for j in js], float),
+                        np.array([self.pieces[j].shape.radius for j in js], float)) for js in round_groups.values()]
         self._mesh_planes: dict[tuple[int, int], np.ndarray] = {}  # last separating plane of a mesh pair
 
     def force(self, segment: int, group: str, index: int) -> int:
@@ -373,19 +439,34 @@ class Corridor:
                 cand[i].append(((0 if forced else 1, d), int(j), plane, d))
 
         rest = near.copy()
-        for js, polygons in self._prisms.values():
+
+        def pairs(js):
+            """The near (segment, piece) pairs of pieces ``js``, within the pieces' height bands in 3D (there
+            the distance is the horizontal shape's): segments, pieces, the pieces' positions in ``js``."""
             ii, local = np.nonzero(near[:, js])
             jj = js[local]
-            if self.dim == 3:  # within the height band: the distance is the polygon's
+            if self.dim == 3:
                 zlo, zhi = np.minimum(a[ii, 2], b[ii, 2]), np.maximum(a[ii, 2], b[ii, 2])
                 keep = (zlo >= self._band[jj, 0]) & (zhi <= self._band[jj, 1])
                 ii, jj, local = ii[keep], jj[keep], local[keep]
+            return ii, jj, local
+
+        for js, polygons in self._prisms.values():
+            ii, jj, local = pairs(js)
             if not len(ii):
                 continue
             d, planes, ok = _prism_planes(polygons[local], a[ii], b[ii])
             for i, j, dk, plane in zip(ii[ok], jj[ok], d[ok], planes[ok], strict=True):
                 add(i, j, dk, plane)
             rest[ii[ok], jj[ok]] = False  # a segment that meets its piece takes the search below
+        for js, centres, radii in self._round:
+            ii, jj, local = pairs(js)
+            if not len(ii):
+                continue
+            d, planes, ok = _round_planes(centres[local], radii[local], a[ii], b[ii])
+            for i, j, dk, plane in zip(ii[ok], jj[ok], d[ok], planes[ok], strict=True):
+                add(i, j, dk, plane)
+            rest[ii[ok], jj[ok]] = False
         for j in np.flatnonzero(rest.any(axis=0)):
             segs = np.flatnonzero(rest[:, j])
             for i, d, plane in zip(segs, *self._separate(j, a[segs], b[segs], segs), strict=True):

@@ -37,7 +37,8 @@ the equal-cost placements of waypoints along straight runs.
 
 Constraints, each in the units a verifier reads:
 
-* turn: ``-tau_i <= theta_i <= tau_i`` with ``0 <= tau_i <= max_turn`` (a variable bound, in radians);
+* turn: ``-tau_i <= theta_i <= tau_i`` with ``tau_i <= max_turn`` (a variable bound, in radians; ``tau_i >= 0``
+  follows from the rows, and as a bound too it made straight stretches degenerate);
 * segment length: ``|h_i| >= l_min`` (keeps headings defined and, with ``l_min >= 2 R sin(max_turn / 2)``,
   the turn radius above the vehicle's ``turn_radius_limit``), ``|u_i| <= l_max``;
 * start course ``e_0``: ``e_0 x h_0 = 0``, ``e_0 . h_0 >= l_min``; attack course ``e_a`` within ``tol``:

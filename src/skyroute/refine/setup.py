@@ -263,7 +263,10 @@ class Setup:
         lbx = np.tile((blo - o) / S, (n - 2, 1))
         ubx = np.tile((bhi - o) / S, (n - 2, 1))
         turn = math.radians(min(veh.max_turn_deg, 180.0))
-        lbx = np.r_[lbx.ravel(), np.zeros(n - 2)]
+        # tau has no lower bound: -tau <= theta <= tau already implies tau >= 0, and the bound made a straight
+        # stretch a degenerate vertex (three active constraints in theta and tau) where warm rounds took
+        # tiny steps for 10-20 iterations; without it 7-23% fewer iterations in 2D, 18% in 3D.
+        lbx = np.r_[lbx.ravel(), np.full(n - 2, -inf)]
         ubx = np.r_[ubx.ravel(), np.full(n - 2, turn)]
         rows = model.rows
         lbg, ubg = np.full(rows.size, -inf), np.full(rows.size, inf)
