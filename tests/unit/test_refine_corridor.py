@@ -142,10 +142,11 @@ def test_iteration_limit_is_exact_deterministic_and_said():
     plan = skyroute.plan(scenario)
     full = skyroute.refine(plan)
     assert full.status is RefineStatus.SUCCESS and full.report.iterations > 30
-    cut = [skyroute.refine(plan, max_iterations=25) for _ in range(2)]
+    first = full.report.extra["round_log"][0]["iterations"]
+    cut = [skyroute.refine(plan, max_iterations=first - 5) for _ in range(2)]
     for traj in cut:
-        # 25 iterations end inside the first round: the verified discrete plan or smoothed start comes back
-        assert traj.report.iterations == 25 and traj.status is not RefineStatus.SUCCESS and traj.verification.ok
+        # The budget ends inside the first round: the verified discrete plan or smoothed start comes back
+        assert traj.report.iterations == first - 5 and traj.status is not RefineStatus.SUCCESS and traj.verification.ok
         assert "iteration limit" in traj.report.message
     assert np.array_equal(cut[0].waypoints, cut[1].waypoints)
     # a budget the full solve fits in changes nothing

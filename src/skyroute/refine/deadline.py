@@ -29,17 +29,17 @@ class Effort:
 
 
 def deadline_callback(ca, nx: int, ng: int, np_: int):
-    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes
-    or ``callback.iteration_limit`` iterations are done; ``callback.stopped`` says which (else None)."""
+    """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes;
+    ``callback.stopped`` is then ``"time limit"`` (else None). Iteration budgets are IPOPT's ``max_iter``."""
 
     class Deadline(ca.Callback):
         def __init__(self):
             ca.Callback.__init__(self)
-            self.reset(math.inf, math.inf)
+            self.reset(math.inf)
             self.construct("skyroute_deadline", {})
 
-        def reset(self, deadline: float, iteration_limit: float) -> None:
-            self.deadline, self.iteration_limit, self.calls, self.stopped = deadline, iteration_limit, 0, None
+        def reset(self, deadline: float) -> None:
+            self.deadline, self.stopped = deadline, None
 
         def get_n_in(self):
             return ca.nlpsol_n_out()
@@ -66,11 +66,7 @@ def deadline_callback(ca, nx: int, ng: int, np_: int):
             return ca.Sparsity(0, 0)
 
         def eval(self, arg):
-            # IPOPT calls this once per iteration, iteration 0 included: call k ends iteration k - 1.
-            self.calls += 1
-            if self.calls - 1 >= self.iteration_limit:
-                self.stopped = "iteration limit"
-            elif time.perf_counter() > self.deadline:
+            if time.perf_counter() > self.deadline:
                 self.stopped = "time limit"
             return [1 if self.stopped else 0]
 

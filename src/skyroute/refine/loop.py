@@ -118,7 +118,7 @@ class _Rounds:
 
     def failed(self, out: LoopOutcome, rnd: int, sol, cand: np.ndarray, best) -> str:
         """Record an unsuccessful solve; the best earlier round stands if it verifies. Returns the reason."""
-        out.timed_out = sol.return_status == "User_Requested_Stop"
+        out.timed_out = sol.return_status == "User_Requested_Stop" or sol.stopped is not None
         stopped = f" ({sol.stopped or 'time limit'})" if out.timed_out else ""
         reason = f"IPOPT: {sol.return_status} in round {rnd}{stopped}"
         out.history.append({"round": rnd, "status": sol.return_status, "iterations": sol.iterations})

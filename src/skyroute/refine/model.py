@@ -17,7 +17,7 @@ With ``u_i = P_{i+1} - P_i``, ``h_i`` its horizontal part and ``theta_i = atan2(
 Objective (CostModel's weighted terms, smooth where it is not)::
 
     c_len sum |u_i| + c_turn sum tau_i + sum_i |u_i| * trapezoid_t [c_alt f_alt + c_thr f_thr + c_obs f_obs + c_nf f_nf]
-      + rho (N - 1) sum |u_i|^2 / L0^2
+      + rho (N - 1) sum (|u_i| - L0 / (N - 1))^2 / L0^2        (3D: rho (N - 1) sum |u_i|^2 / L0^2)
 
 ``f_alt = sqrt((agl - cruise)^2 + eps)``, ``f_thr = sum_k I_k softplus(R_k / d_k - 1)``, and the ramps
 ``softplus(1 - c / influence)`` per slot, with ``c`` the clearance to the slot's plane (a lower bound of
@@ -213,21 +213,24 @@ class RefineNLP:
             elif not self._kernels.pending():
                 self._kernels = None  # no library and nothing compiling it (the compile failed): stop asking
 
-    def _solver_for(self, warm: bool, polish: bool):
+    def _solver_for(self, warm: bool, polish: bool, max_iter: int | None = None):
         """The nlpsol for a cold or warm start, stopping at IPOPT's acceptable level or (``polish``) only at
-        its tolerance; each is about 4 ms to create on the shared functions, the polishing ones on demand."""
+        its tolerance, after at most ``max_iter`` iterations if given; each is about 4 ms to create on the
+        shared functions, the polishing and capped ones on demand."""
         import casadi as ca
 
-        if (warm, polish) not in self._solvers:
+        if (warm, polish, max_iter) not in self._solvers:
             opts = dict(self.ipopt_options)
             if warm:
                 opts.update(WARM_OPTIONS)
             if polish:
                 opts.update(POLISH_OPTIONS)
             opts.update(dict(self.key.ipopt))
+            if max_iter is not None:
+                opts["max_iter"] = max_iter
             name = "skyroute_refine" + ("_warm" if warm else "") + ("_polish" if polish else "")
-            self._solvers[warm, polish] = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
-        return self._solvers[warm, polish]
+            self._solvers[warm, polish, max_iter] = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
+        return self._solvers[warm, polish, max_iter]
 
     def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Constraint values at scaled ``x`` with parameters ``p``."""
@@ -243,23 +246,30 @@ class RefineNLP:
         (:data:`POLISH_OPTIONS`)."""
         effort = effort if effort is not None else Effort()
         self._switch_if_compiled()
-        self._callback.reset(effort.deadline, effort.iterations)
+        self._callback.reset(effort.deadline)
+        # The iteration budget is IPOPT's own max_iter, which it tests after convergence: a solve that
+        # converges at the budget's last iteration succeeds (a callback, called before that test, had
+        # stopped it there).
+        cap = int(effort.iterations) if effort.iterations < self.ipopt_options.get("max_iter", 3000) else None
         t0 = time.perf_counter()
         args = {"x0": x0, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if lam_g0 is not None:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
-        solver = self._solver_for(lam_g0 is not None, polish)
+        solver = self._solver_for(lam_g0 is not None, polish, cap)
         sol = solver(**args)
         elapsed = time.perf_counter() - t0
         stats = solver.stats()
         x = np.asarray(sol["x"], float).ravel()
         status = str(stats.get("return_status", "unknown"))
+        stopped = self._callback.stopped
+        if cap is not None and status == "Maximum_Iterations_Exceeded":
+            stopped = "iteration limit"
         success = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level") and bool(np.all(np.isfinite(x)))
         plain = {k: v for k, v in stats.items() if isinstance(v, bool | int | float | str)}
         iterations = int(stats.get("iter_count", 0))
         effort.spend(iterations)
         return Solution(np.clip(x, lbx, ubx), np.asarray(sol["lam_g"], float).ravel(), np.asarray(sol["lam_x"], float).ravel(),
-                        float(sol["f"]), status, success, iterations, elapsed, plain, stopped=self._callback.stopped)
+                        float(sol["f"]), status, success, iterations, elapsed, plain, stopped=stopped)
 
 
 @dataclass
@@ -305,7 +315,12 @@ def _variables(ca, key: ModelKey) -> _Symbols:
     S, coef, q = sym["scale"], sym["coef"], sym
     U = X[:, 1:] - X[:, :-1]
     h2 = U[0, :] ** 2 + U[1, :] ** 2
-    common = ca.vertcat(S, coef[0], coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
+    # In 2D the regulariser is reg m / L0^2 sum (|u_i| - L0 / m)^2 up to a constant: its |u|^2 part goes
+    # into the segments, its linear part here. It favours even spacing without charging length (sum |u|^2
+    # alone adds 2 reg / L0 a metre to the length weight: 10% of it at 2D's weight). 3D's weight is 1000
+    # times smaller, its bias 1e-4 of the length weight, and 3D keeps the plain form.
+    c_len = coef[0] - 2 * q["reg"] / q["L0"] if key.dim == 2 else coef[0]
+    common = ca.vertcat(S, c_len, coef[2:6], q["margin"], q["influence"], q["cruise"], q["terrain_base"],
                         q["reg"] * m / q["L0"] ** 2, q["threats"], q["hills"], q["fence"], q["radius"])
     return _Symbols(par, ca.vertcat(*[sym[k] for k in par.slices]), sym, tau, ca.vertcat(ca.vec(Xi), tau),
                     ca.repmat(sym["origin"], 1, n) + S * X, U, h2, ca.sqrt(h2 + EPS), segment_functions(ca, key),

@@ -23,8 +23,12 @@ SLOTS = 3
 IPOPT's cost per iteration grows with the rows; a piece a solution enters is pinned for the next round)."""
 SAMPLES = 3
 """Interior samples per segment for the cost integrals and the altitude rows (Simpson-like with the ends)."""
-REGULARISER = 1e-5
-"""Weight of the spacing regulariser relative to the sum of the cost weights."""
+REGULARISER = {2: 1e-2, 3: 1e-5}
+"""Weight of the spacing regulariser relative to the sum of the cost weights, by dimension. Moving a
+waypoint along a straight run changes no cost term, and near that flat direction warm rounds took huge,
+cut-back steps. In 2D 1e-2 gives the direction curvature: 37-46% fewer IPOPT iterations on 60 random
+worlds, weighted cost 0.1-0.4% lower on average, paper_2d's length-only ratio 1.00032 (1.00014 at 1e-5;
+1e-1 gave 1.0036). In 3D it did not pay (1e-2: 6% more iterations, 3e-2: 58% more)."""
 TRUST = 1.0
 """With terrain, each round moves every waypoint at most this many mean spacings horizontally, so that
 the ground bounds of the round (taken over that reach) hold for the whole of each segment."""
@@ -104,7 +108,7 @@ class Setup:
         p[lay["origin"]] = self.origin
         p[lay["scale"]] = self.scale
         p[lay["coef"]] = (w / cost.normalizer.scales())[: len(TERM_ORDER)]
-        p[lay["reg"]] = REGULARISER * max(float(np.sum(w[:6])), 1e-12)
+        p[lay["reg"]] = REGULARISER[self.scenario.dim] * max(float(np.sum(w[:6])), 1e-12)
         p[lay["L0"]] = max(self.ref_length, 1e-12)
         p[lay["lmin"]], p[lay["lmax"]] = self.l_min, self.l_max
         for name, course in (("start_course", s.start.course_deg), ("attack_course", s.goal.attack_course_deg)):
