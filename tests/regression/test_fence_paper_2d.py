@@ -62,7 +62,7 @@ def _near_edge_points(s: Scenario, path: np.ndarray, within: float = 0.5) -> np.
 
 def test_paper_2d_refined_trajectory_keeps_off_the_edge_but_near_its_corner_endpoints(paper_2d, paper_2d_refined):
     """Start and goal of paper_2d are map corners: the refined trajectory is near the edge only on the
-    legs that leave the start and enter the goal corner; 11.1% of its length in all (target 10%)."""
+    legs that leave the start and enter the goal corner; 11.2% of its length in all (target 10%)."""
     s, _ = paper_2d
     traj = paper_2d_refined
     assert traj.report.status.value == "SUCCESS"
@@ -75,7 +75,7 @@ def test_paper_2d_refined_trajectory_keeps_off_the_edge_but_near_its_corner_endp
 
 @pytest.mark.xfail(strict=False, reason="issue 14 target missed narrowly: the cost-optimal refined trajectory leaves "
                    "the start corner at 24 deg and enters the goal corner at 13 deg to the wall (straight past the "
-                   "U's corner), 11.1% of its length within 0.5 m; a steeper entry costs more turn than it saves")
+                   "U's corner), 11.2% of its length within 0.5 m; a steeper entry costs more turn than it saves")
 def test_paper_2d_refined_trajectory_meets_the_ten_percent_target(paper_2d, paper_2d_refined):
     s, _ = paper_2d
     assert share_near_boundary(s, paper_2d_refined.waypoints, 0.5) <= 0.10
