@@ -229,7 +229,10 @@ class RefineNLP:
             if max_iter is not None:
                 opts["max_iter"] = max_iter
             name = "skyroute_refine" + ("_warm" if warm else "") + ("_polish" if polish else "")
-            self._solvers[warm, polish, max_iter] = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
+            solver = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
+            if max_iter is not None:  # one per remaining budget: not kept, or a long study would hoard them
+                return solver
+            self._solvers[warm, polish, max_iter] = solver
         return self._solvers[warm, polish, max_iter]
 
     def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
