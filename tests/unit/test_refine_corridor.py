@@ -215,21 +215,15 @@ def test_slots_hold_the_nearest_piece_of_each_shape_before_a_second_piece_of_one
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
-    """The corridor takes convex prism pieces (a ring's cover, a split U), boxes, circles, spheres and
-    cylinders in one array pass per kind; the slots, the distances and, for segments that miss their
-    piece, the planes are those of the per-piece search (whose normals are central differences of the
-    SDF: normals 1e-5 apart at most, offsets 1e-4 m in a 20 m world; in 3D its boxes and cylinders
-    come from a zoom along the segment: distances 1e-7 m, normals
-    2e-4, offsets 5e-3 m)."""
+def test_prism_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
+    """The corridor takes convex prism pieces (a ring's cover, a split U) in one array pass; the slots,
+    the distances and, for segments that miss their piece, the planes are those of the per-piece search
+    (whose normals are central differences of the SDF: normals 1e-5 apart at most, offsets 1e-4 m in a
+    20 m world)."""
     z = {} if dim == 2 else {"z_min": 2.0, "z_max": 12.0}
-    round_shapes = ([{"type": "circle", "center": [4, 15], "radius": 2.0}] if dim == 2 else
-                    [{"type": "sphere", "center": [4, 15, 8], "radius": 2.0},
-                     {"type": "cylinder", "center": [15, 15], "radius": 1.5, "z_min": 3.0, "z_max": 10.0}])
-    box = {"type": "box", "min": [2, 2] + ([4] if dim == 3 else []), "max": [6, 5] + ([9] if dim == 3 else [])}
     scenario = _world([{"type": "annulus", "center": [10, 10], "r_inner": 2.0, "r_outer": 4.0, **z},
                        {"type": "prism", "vertices": [[13, 1], [18, 1], [18, 6], [17, 6], [17, 2], [14, 2], [14, 6],
-                                                      [13, 6]], **z}, box, *round_shapes], dim)
+                                                      [13, 6]], **z}], dim)
     rng = np.random.default_rng(dim)
     for _ in range(25):
         path = rng.uniform(0, 20, (10, dim))
@@ -237,16 +231,55 @@ def test_pieces_at_once_give_the_planes_of_one_piece_at_a_time(dim):
             path[:, 2] = rng.uniform(0, 16)  # in the band, or over it (the search)
         corridor = Corridor(scenario, slots=3, reach=6.0)
         planes, dist, chosen = corridor.planes(path)
-        corridor._prisms, corridor._round = {}, []  # every piece through the per-piece search
+        corridor._prisms = {}  # every piece through the per-piece search
         planes_1, dist_1, chosen_1 = corridor.planes(path)
         # The slots hold pieces at the same distances (adjacent pieces at equal distances, touching at a
         # shared vertex, may trade places).
-        np.testing.assert_allclose(dist, dist_1, atol=1e-9 if dim == 2 else 1e-6)
+        np.testing.assert_allclose(dist, dist_1, atol=1e-9)
         same = np.array([[(c + [None] * 3)[k] == (c1 + [None] * 3)[k] for k in range(3)]
                          for c, c1 in zip(chosen, chosen_1, strict=True)])
         miss = same & np.isfinite(dist) & (dist > 1e-6)
-        np.testing.assert_allclose(planes[miss][:, :-1], planes_1[miss][:, :-1], atol=1e-5 if dim == 2 else 1e-3)
-        np.testing.assert_allclose(planes[miss][:, -1], planes_1[miss][:, -1], atol=1e-4 if dim == 2 else 1e-2)
+        np.testing.assert_allclose(planes[miss][:, :-1], planes_1[miss][:, :-1], atol=1e-5)
+        np.testing.assert_allclose(planes[miss][:, -1], planes_1[miss][:, -1], atol=1e-4)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_closed_form_planes_of_boxes_balls_and_cylinders_are_exact(dim):
+    """Boxes, circles, spheres and vertical cylinders get their planes in closed form, all pairs at once.
+    For every segment that misses its piece the distance is the piece's SDF minimised along the segment
+    (dense samples are never below it, and at most half a sample spacing times the slope above), the
+    piece lies behind the plane, and the plane passes at exactly that distance from the segment."""
+    balls = ([{"type": "circle", "center": [5, 15], "radius": 2.0}] if dim == 2 else
+             [{"type": "sphere", "center": [5, 15, 7], "radius": 2.0},
+              {"type": "cylinder", "center": [15, 15], "radius": 1.5, "z_min": 3.0, "z_max": 10.0}])
+    box = {"type": "box", "min": [3, 3] + ([4] if dim == 3 else []), "max": [7, 6] + ([9] if dim == 3 else [])}
+    scenario = _world([box, *balls, {"type": "circle" if dim == 2 else "sphere",
+                                     "center": [15, 5] + ([6] if dim == 3 else []), "radius": 1.0}], dim)
+    rng = np.random.default_rng(10 + dim)
+    t = np.linspace(0.0, 1.0, 20001)[:, None]
+    checked = 0
+    for _ in range(20):
+        path = rng.uniform(0, 20, (8, dim))
+        if dim == 3:
+            path[:, 2] = rng.uniform(4.5, 8.5)  # inside every height band: the closed forms hold
+        corridor = Corridor(scenario, slots=3, reach=6.0)
+        planes, dist, chosen = corridor.planes(path)
+        for i, js in enumerate(chosen):
+            a, b = path[i], path[i + 1]
+            for k, j in enumerate(js):
+                shape = corridor.pieces[j].shape
+                dense = float(np.min(shape.sdf(a + t * (b - a))))
+                if dense <= 1e-6:
+                    continue  # a segment that meets its piece takes the search
+                n, beta = planes[i, k, :dim], planes[i, k, dim]
+                assert dist[i, k] <= dense + 1e-9
+                assert dist[i, k] >= dense - 5e-4 * np.linalg.norm(b - a) / 20.0
+                assert min(a @ n, b @ n) - beta == pytest.approx(dist[i, k], abs=1e-9)
+                lo, hi = corridor.pieces[j].lo, corridor.pieces[j].hi
+                pts = rng.uniform(lo, hi, size=(3000, dim))
+                assert np.all(pts[shape.sdf(pts) <= 0] @ n <= beta + 1e-9)
+                checked += 1
+    assert checked > 40
 
 
 def test_a_segment_through_a_box_is_not_called_clear():

@@ -131,9 +131,7 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     e = b - a
     if isinstance(shape, Circle | Sphere):
         c = np.asarray(shape.center, float)
-        k = len(c)
-        ee = np.maximum(np.einsum("ij,ij->i", e[:, :k], e[:, :k]), 1e-300)
-        t = np.clip(np.einsum("ij,ij->i", c - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
+        t = _nearest_to_centres(np.broadcast_to(c, (len(a), len(c))), a, e)
         p = a + t[:, None] * e
         return p, shape.sdf(p)
     dim = a.shape[1]
@@ -143,8 +141,7 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
         z_lo = -np.inf if shape.z_min is None else shape.z_min
         z_hi = np.inf if shape.z_max is None else shape.z_max
     elif isinstance(shape, Box) and (dim == 2 or len(shape.min) == 2):
-        (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
-        polygon = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+        polygon = _box_polygon(shape)
     if polygon is None:
         return _zoom(shape, a, e)
     # A segment within the piece's height band is nearest where its projection is nearest the polygon
@@ -166,6 +163,20 @@ def nearest_on_segments(shape: Shape, a: np.ndarray, b: np.ndarray) -> tuple[np.
     if not done.all():
         p[~done], d[~done] = _zoom(shape, a[~done], e[~done])
     return p, d
+
+
+def _nearest_to_centres(C: np.ndarray, a: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """Parameter ``t`` in [0, 1] of the point of each segment ``a[k] + t e[k]`` nearest the centre C[k]
+    (P, k), measured in the centre's k coordinates (a cylinder's axis: the first two)."""
+    k = C.shape[1]
+    ee = np.maximum(np.einsum("ij,ij->i", e[:, :k], e[:, :k]), 1e-300)
+    return np.clip(np.einsum("ij,ij->i", C - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
+
+
+def _box_polygon(box: Box) -> np.ndarray:
+    """The horizontal rectangle of a box, counter-clockwise, (4, 2)."""
+    (x0, y0), (x1, y1) = box.min[:2], box.max[:2]
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
 
 
 def _zoom(shape: Shape, a: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -341,8 +352,7 @@ def _round_planes(C: np.ndarray, R: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     """
     dim, k = a.shape[1], C.shape[1]
     e = b - a
-    ee = np.maximum(np.einsum("pj,pj->p", e[:, :k], e[:, :k]), 1e-300)
-    t = np.clip(np.einsum("pj,pj->p", C - a[:, :k], e[:, :k]) / ee, 0.0, 1.0)
+    t = _nearest_to_centres(C, a, e)
     w = a[:, :k] + t[:, None] * e[:, :k] - C
     gap = np.sqrt(np.einsum("pj,pj->p", w, w))
     d = gap - R
@@ -389,8 +399,7 @@ class Corridor:
             if isinstance(shape, Prism):
                 polygons[j] = np.asarray(shape.vertices, float)
             elif isinstance(shape, Box):
-                (x0, y0), (x1, y1) = shape.min[:2], shape.max[:2]
-                polygons[j] = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+                polygons[j] = _box_polygon(shape)
             elif isinstance(shape, Circle | Sphere | Cylinder):
                 round_groups.setdefault(len(shape.center), []).append(j)
             if j in polygons:
