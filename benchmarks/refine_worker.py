@@ -9,7 +9,8 @@ repeats the call in the same process (the model is cached), which no first call 
 The suite gives each world an empty kernel cache (``SKYROUTE_CACHE_DIR``), so the first call is a new
 user's: the model's compiled kernels (:mod:`skyroute.refine.kernels`) are compiled in the background
 meanwhile and used only if they appear before a later round. The re-solve waits for that compile first
-(a warm process has them). ``{"first_only": true}`` measures the first call alone, for the run of a
+(a warm process has them), and the call that first uses them, which builds their solvers, is timed apart
+as ``switch call s``. ``{"first_only": true}`` measures the first call alone, for the run of a
 second fresh process on the same cache (a returning user: the kernels load at once).
 """
 
@@ -69,6 +70,11 @@ def main(spec: dict) -> dict:
     t = time.perf_counter()
     kernels.wait()
     compile_wait = time.perf_counter() - t
+    # The first call after the compile moves the model to the compiled kernels (a new nlpsol per solver
+    # variant, 15-60 ms once per process): timed on its own, so the re-solve is the cached model's.
+    t = time.perf_counter()
+    skyroute.refine(plan)
+    switch = time.perf_counter() - t
     t, c = time.perf_counter(), time.process_time()
     again = skyroute.refine(plan)
     resolve, resolve_cpu = time.perf_counter() - t, time.process_time() - c
@@ -80,7 +86,7 @@ def main(spec: dict) -> dict:
         "plan verified": plan_ok,
         "status": rep.status.value, "success": rep.status.value == "SUCCESS" and traj.verification.ok,
         "usable": bool(traj) and traj.verification.ok, "first call s": round(first, 4), "first call cpu s": round(first_cpu, 4),
-        "re-solve s": round(resolve, 4), "re-solve cpu s": round(resolve_cpu, 4), "re-solve status": again.status.value,
+        "switch call s": round(switch, 4), "re-solve s": round(resolve, 4), "re-solve cpu s": round(resolve_cpu, 4), "re-solve status": again.status.value,
         "first call compiled": first_compiled, "re-solve compiled": all(m.compiled for m in models.values()),
         "compile wait s": round(compile_wait, 4), "re-solve iterations": again.report.iterations,
         "build s": round(float(rep.extra.get("build_s", 0.0)), 4), "iterations": rep.iterations, "rounds": rep.rounds,

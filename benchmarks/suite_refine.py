@@ -183,6 +183,8 @@ def run(quick: bool = False) -> dict:
     f3 = [r["first call s"] for r in ok if r["dim"] == 3]
     r2 = [r["re-solve s"] for r in ok if r["dim"] == 2]
     r3 = [r["re-solve s"] for r in ok if r["dim"] == 3]
+    s2 = [r["switch call s"] for r in ok if r["dim"] == 2 and "switch call s" in r]
+    s3 = [r["switch call s"] for r in ok if r["dim"] == 3 and "switch call s" in r]
     c2 = [r["first call, kernels cached s"] for r in ok if r["dim"] == 2 and r.get("first call, kernels cached s")]
     c3 = [r["first call, kernels cached s"] for r in ok if r["dim"] == 3 and r.get("first call, kernels cached s")]
     worse = [r["world"] for r in rows if "first call s" in r and r["status"] == "SUCCESS" and r.get("plan verified")
@@ -215,7 +217,8 @@ def run(quick: bool = False) -> dict:
          "met": rate(prisms) >= 0.98},
         {"target": "re-solve in a warm process: median <= 0.1 s 2D, <= 0.3 s 3D",
          "measured": f"2D {_median(r2):.2f} s, 3D {_median(r3):.2f} s (compiled kernels in "
-                     f"{sum(bool(r.get('re-solve compiled')) for r in ok)} of {len(ok)})",
+                     f"{sum(bool(r.get('re-solve compiled')) for r in ok)} of {len(ok)}); the call before it, which "
+                     f"moves the model to those kernels once a process: 2D {_median(s2):.2f} s, 3D {_median(s3):.2f} s",
          "met": _median(r2) <= 0.1 and _median(r3) <= 0.3},
         {"target": "first call, kernels cached (a second fresh process; not an issue target): reported",
          "measured": f"2D median {_median(c2):.2f} s, worst {max(c2, default=float('nan')):.2f} s; "
@@ -232,6 +235,6 @@ def run(quick: bool = False) -> dict:
     return {"description": __doc__.strip().splitlines()[0] + " Every row is a fresh process with an empty kernel "
             "cache: `first call` is the first refine() (CasADi/OSQP import, model build, corridor rounds, "
             "verification; the compiled kernels are built in the background meanwhile); `re-solve` repeats it with "
-            "the model cached, after that compile finished; `first call, kernels cached` is the first call in a "
+            "the model cached and on the compiled kernels (the call before it, `switch call`, is the one that moved it onto them); `first call, kernels cached` is the first call in a "
             "second fresh process on the same cache.", "targets": targets,
             "tables": {"refinement per world": rows, "length vs visibility optimum (2D, length-only)": lengths}}

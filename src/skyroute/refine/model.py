@@ -83,6 +83,9 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     # The KKT systems are small: MUMPS's permutation and scaling cost more than they save.
     "mumps_permuting_scaling": 0,
     "mumps_scaling": 0,
+    # One refinement step of every KKT solve was 4-5% of a re-solve; IPOPT still refines when a residual
+    # is not small (residual_ratio_max).
+    "min_refinement_steps": 0,
 }
 """IPOPT options unless overridden; rows are scaled so that 1e-8 is far below every verification tolerance."""
 
@@ -105,6 +108,10 @@ POLISH_OPTIONS: dict[str, Any] = {"acceptable_iter": 0}
 acceptable stop. The early stop saves a third of the iterations on most worlds, but where the plan's
 straight line is a saddle of the objective it stopped on the way to the nearest minimum, above the
 plan (random 3D world 7: 0.0378 against the plan's 0.0332; run to tolerance, 0.0299)."""
+
+CALLBACK_STEP = 5
+"""IPOPT iterations between two looks at the deadline: a time limit is overrun by at most this many
+iterations (milliseconds on the worlds of the benchmarks)."""
 
 TERM_ORDER = ("length", "turn", "altitude", "threat", "obstacle", "no_fly")
 """Objective coefficients in parameter order (attack is a constraint here, not a cost)."""
@@ -181,8 +188,10 @@ class RefineNLP:
         self._callback = deadline_callback(ca, v.xvec.numel(), gvec.numel(), v.P.numel())
         self._nlp = {"x": v.xvec, "p": v.P, "f": J, "g": gvec}
         # lam_p is never read: not computing it saves an evaluation of the objective's derivatives a solve.
+        # The deadline is read every CALLBACK_STEP iterations: called at every one, the callback (CasADi
+        # copying the iterate out, then Python) was 7% of a 2D re-solve.
         self._common_opts = {"print_time": False, "error_on_fail": False, "calc_lam_p": False, "jac_g": jac_g,
-                             "iteration_callback": self._callback}
+                             "iteration_callback": self._callback, "iteration_callback_step": CALLBACK_STEP}
         self._objective_parts = (ca, key, v, J, seg_args, self.rows, n_alt, rest)
         self._kernels = kernels.start(ca, v.fns, key)
         compiled = self._kernels.ready() if self._kernels is not None else None
