@@ -385,9 +385,10 @@ def test_a_straight_plan_that_stops_early_above_its_cost_ends_below_it():
     assert rep.cost_after.objective < plan.cost.objective - 1e-3
 
 
-@pytest.mark.parametrize("seed", [10, 29])
+@pytest.mark.parametrize("seed", [22, 29])
 def test_a_first_round_above_its_start_is_solved_again_in_a_trust_box(seed):
-    """Random 3D worlds 10 and 29: the planes linearised at the smoothed start let round 1 step to a path
+    """Random 3D worlds 22 and 29 (of 60, also 25, 35, 59; world 10 until IPOPT's KKT solves lost their
+    mandatory refinement step): the planes linearised at the smoothed start let round 1 step to a path
     the cost model rates above that start (on world 20 every start once ended above the plan, a
     FALLBACK_DISCRETE; worlds 1 and 20 showed it until the turn epigraph lost its redundant bound).
     Halving the step until the weighted cost drops gives SUCCESS, below the plan."""
