@@ -294,3 +294,33 @@ def test_weights_normalise_and_validate():
         Weights(turn=-1)
     with pytest.raises(ValueError, match="unknown term"):
         Weights.from_dict({"lenght": 1})
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_segment_clearance_bound_holds_and_is_exact_at_the_samples(seed):
+    """The clearance bound that pruning decides shortcuts by: ``min(low, influence) - gap`` never exceeds
+    the segment's true clearance (dense exact SDF), and ``low`` is the exact smallest sampled value
+    wherever it is below ``influence``."""
+    rng = np.random.default_rng(seed)
+    s = scenario(obstacles=[{"type": "circle", "center": [3, 6], "radius": 1.0},
+                            {"type": "box", "min": [6, 2], "max": [8, 4]}],
+                 no_fly=[{"type": "circle", "center": [7, 8], "radius": 0.8}])
+    cost = CostModel(s)
+    a, b = rng.uniform(0, 10, (5, 2)), rng.uniform(0, 10, (5, 2))
+    raw, viol, (low, gap) = cost.segment_terms(a, b, clearance=True)
+    plain = cost.segment_terms(a, b)
+    assert np.array_equal(raw, plain[0]) and np.array_equal(viol, plain[1])
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    for k in range(5):
+        dense = s.clearance(a[k] + t * (b[k] - a[k])).min()  # at or above the true minimum
+        assert min(low[k], cost.influence) - gap[k] <= dense + 1e-12
+        length = np.linalg.norm(b[k] - a[k])
+        m = round(length / (2 * gap[k]))  # the samples: midpoints of m equal pieces, and both ends
+        u = np.r_[(np.arange(m) + 0.5) / m, 0.0, 1.0][:, None]
+        sampled = s.clearance(a[k] + u * (b[k] - a[k])).min()
+        if sampled < cost.influence:
+            assert low[k] == pytest.approx(sampled, abs=1e-12)
+        else:
+            assert low[k] >= cost.influence
+    assert np.all(gap <= 0.5 * cost.sample_spacing + 1e-12)

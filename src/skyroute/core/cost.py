@@ -127,7 +127,7 @@ class CostModel:
 
     # ---- per-segment parts ------------------------------------------------------------------
 
-    def segment_terms(self, a: np.ndarray, b: np.ndarray, *, endpoints: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def segment_terms(self, a: np.ndarray, b: np.ndarray, *, endpoints: bool = True, clearance: bool = False):
         """Additive raw parts of segments a[k] -> b[k].
 
         Returns ``(raw (m, 7), viol (m, 6))``: raw has length, 0 (turn), altitude, threat, obstacle,
@@ -135,6 +135,12 @@ class CostModel:
         Collision depths are maxima over the samples (combine with ``max``); the others add.
         ``endpoints=False`` leaves the endpoints out of the depth maxima, for callers that evaluate
         shared endpoints once with :meth:`point_violations` (a lattice's nodes).
+
+        With ``clearance``, also ``(low, gap)``, each (m,): the smallest clearance (m, beyond the vehicle
+        radius, to obstacles and no-fly zones) over the segment's samples and endpoints, exact where it is
+        below ``influence`` and only known to be at least ``influence`` above it, and the distance (m)
+        within which every point of the segment has a sample (half a sample spacing): the segment's
+        clearance is at least ``min(low, influence) - gap``, the SDF being 1-Lipschitz.
         """
         a = np.atleast_2d(np.asarray(a, float))
         b = np.atleast_2d(np.asarray(b, float))
@@ -143,7 +149,7 @@ class CostModel:
         raw = np.zeros((m, len(TERMS)))
         viol = np.zeros((m, len(VIOLATIONS)))
         if m == 0:
-            return raw, viol
+            return (raw, viol, (np.zeros(0), np.zeros(0))) if clearance else (raw, viol)
         seg = b - a
         L = dist_to(seg, np.zeros(seg.shape[1]))
         raw[:, 0] = L
@@ -190,6 +196,12 @@ class CostModel:
                 ex = np.zeros(m)
                 np.maximum.at(ex, seg_all, self._altitude_excursion(cpts, agl))
                 viol[:, 4] = ex
+        if clearance:
+            c = np.minimum(c_obs, c_nf)
+            low = np.minimum.reduceat(c[:n_s], starts)
+            if endpoints:
+                low = np.minimum(low, np.minimum(c[n_s : n_s + m], c[n_s + m :]))
+            return raw, viol, (low, 0.5 * L / M)
         return raw, viol
 
     def boundary_ramp(self, pts: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ YAML with the same fields, see ``skyroute.io``), so a field path in an error mes
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Annotated, Literal
 
 import numpy as np
@@ -293,7 +294,13 @@ class Scenario(_Model):
     def zlim(self) -> tuple[float, float]:
         return (self.bounds.min[2], self.bounds.max[2]) if self.dim == 3 else (-math.inf, math.inf)
 
-    @property
+    def model_copy(self, *, update=None, deep: bool = False) -> Scenario:
+        """Pydantic's copy, without the values cached from the fields (``update`` may change them)."""
+        out = super().model_copy(update=update, deep=deep)
+        out.__dict__.pop("feature_size", None)
+        return out
+
+    @cached_property  # it walks every shape's box, and every stage of a refinement reads it
     def feature_size(self) -> float:
         """A length (m) below which the world has no detail: the smallest shape extent, else the world extent."""
         sizes = []

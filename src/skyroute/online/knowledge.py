@@ -37,11 +37,9 @@ def derive(scenario: Scenario, **update) -> Scenario:
     """A copy of ``scenario`` with fields replaced, unvalidated.
 
     ``model_copy`` skips validation (wanted: a sub-problem's start may sit closer to an inflated body than
-    a file would be allowed to), but it also copies cached derived values, so those are dropped here.
+    a file would be allowed to); :meth:`Scenario.model_copy` drops the values cached from the fields.
     """
-    out = scenario.model_copy(update=update)
-    out.__dict__.pop("feature_size", None)
-    return out
+    return scenario.model_copy(update=update)
 
 
 def anchor_name(shape) -> str | None:

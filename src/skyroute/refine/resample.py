@@ -64,7 +64,7 @@ class _Shortcuts:
         # terrain have no cheap exact distance, so there FCL decides every shortcut.
         self.analytic = scenario.terrain is None and not any(s.type == "mesh" for _, _, s in scenario.all_shapes())
         self.slack = getattr(world, "tessellation_error", 0.0) + 1e-9 * float(np.max(scenario.bounds.hi - scenario.bounds.lo))
-        self.spacing = max(scenario.feature_size / 8.0, 1e-12)  # a property that walks every shape: read it once
+        self.spacing = max(scenario.feature_size / 8.0, 1e-12)
         self.edge_cost = np.r_[0.0, np.cumsum(_additive_cost(cost, p[:-1], p[1:], coef))] if cost is not None else None
         self.known: dict[tuple[int, int], bool] = {}
 
@@ -80,30 +80,47 @@ class _Shortcuts:
         if js.size == 0:
             return
         ok = np.ones(js.size, bool)
+        scored = np.zeros(js.size, bool)  # candidates the cost sampled, with its clearance bound (low, gap)
+        low, gap = np.zeros(js.size), np.zeros(js.size)
         if self.edge_cost is not None:
-            far = js > i + 1
-            if far.any():
-                replaced = self.edge_cost[js[far]] - self.edge_cost[i]
-                cost = _additive_cost(self.cost, np.repeat(p[i : i + 1], far.sum(), axis=0), p[js[far]], self.coef)
-                ok[far] = cost <= replaced + 1e-12 * np.maximum(np.abs(replaced), 1.0)
-        todo = js[ok]
+            scored = js > i + 1
+            if scored.any():
+                replaced = self.edge_cost[js[scored]] - self.edge_cost[i]
+                raw, _, (low[scored], gap[scored]) = self.cost.segment_terms(
+                    np.repeat(p[i : i + 1], scored.sum(), axis=0), p[js[scored]], clearance=True)
+                ok[scored] = raw @ self.coef <= replaced + 1e-12 * np.maximum(np.abs(replaced), 1.0)
+        todo, scored, low, gap = js[ok], scored[ok], low[ok], gap[ok]
         decided = np.zeros(todo.size, bool)
         verdict = np.zeros(todo.size, bool)
         if self.analytic and todo.size:
-            length = np.linalg.norm(p[todo] - p[i], axis=1)
-            m = np.minimum(np.maximum(8, np.ceil(length / self.spacing)), 512).astype(int)
-            t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in m])[:, None]
-            ends = np.repeat(p[todo], m + 1, axis=0)
-            c = self.world.scenario.clearance(p[i] + t * (ends - p[i])) - self.margin
-            low = np.minimum.reduceat(c, np.r_[0, np.cumsum(m + 1)[:-1]])
-            blocked = low < 0  # a sample is within the margin: FCL's capsule would touch too
-            free = ~blocked & (low - 0.5 * length / m > self.slack)  # 1-Lipschitz bound: the whole capsule is clear
-            decided, verdict = blocked | free, free
+            # The cost's own samples settle most shortcuts it scored; only the rest are sampled again at
+            # the clearance's finer spacing (a second pass over all of them made pruning 20% slower, for
+            # the same verdicts on 65 worlds).
+            if scored.any():
+                influence = self.cost.influence
+                decided[scored], verdict[scored] = self._decide(np.minimum(low[scored], influence), gap[scored],
+                                                                low[scored] < influence)
+            again = ~decided
+            if again.any():
+                length = np.linalg.norm(p[todo[again]] - p[i], axis=1)
+                m = np.minimum(np.maximum(8, np.ceil(length / self.spacing)), 512).astype(int)
+                t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in m])[:, None]
+                ends = np.repeat(p[todo[again]], m + 1, axis=0)
+                c = self.world.scenario.clearance(p[i] + t * (ends - p[i]))
+                fine = np.minimum.reduceat(c, np.r_[0, np.cumsum(m + 1)[:-1]])
+                decided[again], verdict[again] = self._decide(fine, 0.5 * length / m, np.ones(again.sum(), bool))
         rest = todo[~decided]
         if rest.size:
             verdict[~decided] = self.world.segments_clear(np.repeat(p[i : i + 1], rest.size, axis=0), p[rest], self.radius)
         ok[ok] = verdict
         self.known.update({(i, int(j)): bool(v) for j, v in zip(js, ok, strict=True)})
+
+    def _decide(self, low: np.ndarray, gap: np.ndarray, exact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(decided, clear)`` per shortcut from ``low`` (m), a lower bound on the clearance at its samples
+        (their true smallest value where ``exact``), no point of it farther than ``gap`` (m) from a sample."""
+        blocked = exact & (low < self.margin)  # a sample within the margin: FCL's capsule would touch too
+        free = ~blocked & (low - self.margin - gap > self.slack)  # 1-Lipschitz: the whole capsule is clear
+        return blocked | free, free
 
 
 def _bisection_probes(good: int, bad: int, depth: int) -> list[int]:
