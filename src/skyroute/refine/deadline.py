@@ -30,7 +30,8 @@ class Effort:
 
 def deadline_callback(ca, nx: int, ng: int, np_: int):
     """An IPOPT iteration callback that stops the solve once ``callback.deadline`` (perf_counter s) passes;
-    ``callback.stopped`` is then ``"time limit"`` (else None). Iteration budgets are IPOPT's ``max_iter``."""
+    ``callback.stopped`` is then ``"time limit"`` (else None). Iteration budgets are IPOPT's ``max_iter``.
+    The model calls it every :data:`~.model.CALLBACK_STEP` iterations, so a deadline is seen that late."""
 
     class Deadline(ca.Callback):
         def __init__(self):
