@@ -416,3 +416,19 @@ def test_a_warm_round_that_stopped_early_above_the_best_is_solved_to_tolerance()
     assert traj.verification.ok
     assert rep.cost_after.objective < 0.035
     assert "solved again to IPOPT's tolerance" in rep.message
+
+
+def test_a_result_the_regulariser_left_above_a_straight_plan_is_solved_again_with_it_faint():
+    """Colony-suite world 9 (30 m, lattice at 1 m): the plan is the start-goal line and the regularised
+    NLP ended 0.006% above it (0.0255857 against 0.0255842), a FALLBACK_DISCRETE; solved again from that
+    result with the spacing regulariser faint it ends below the plan, verified."""
+    from benchmarks.worlds import random_world_2d
+    from skyroute.core.planners import LatticeSearch
+    from skyroute.core.problem import Problem
+
+    plan = LatticeSearch().plan(Problem.build(random_world_2d(9), resolution=1.0))
+    traj = skyroute.refine(plan)
+    assert traj.status is RefineStatus.SUCCESS, traj.report.message
+    assert traj.verification.ok
+    assert traj.report.cost_after.objective < plan.cost.objective
+    assert "regulariser faint" in traj.report.message

@@ -299,7 +299,7 @@ class _Run:
         plan's cost or unverified); records the ``nlp`` stage."""
         from .loop import optimise
         from .model import is_cached
-        from .setup import Setup
+        from .setup import FAINT_REGULARISER, REGULARISER, Setup
 
         scenario, world, cost, margin = self.scenario, self.world, self.cost, self.margin
         t0 = time.perf_counter()
@@ -312,10 +312,12 @@ class _Run:
                       ipopt_options=ipopt_options)
         _progress(self.progress, "nlp", "building the model" if not is_cached(setup.key) else "re-using the cached model")
 
-        def run(path, what, polish=False):
+        def run(path, what, polish=False, faint=False):
             _progress(self.progress, "nlp", f"from {what}")
+            # The same model (the regulariser's weight is a parameter) with the regulariser faint.
+            rounds_setup = setup.with_regulariser(FAINT_REGULARISER) if faint else setup
             try:
-                return optimise(setup, world, path, reach=reach, max_rounds=max_rounds, effort=self.effort,
+                return optimise(rounds_setup, world, path, reach=reach, max_rounds=max_rounds, effort=self.effort,
                                 tolerances=self.tol, on_round=lambda r, msg: _progress(self.progress, "nlp", msg),
                                 polish=polish)
             except RuntimeError as exc:  # CasADi/IPOPT crashed (not a normal IPOPT status)
@@ -323,7 +325,8 @@ class _Run:
 
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.effort)
+        faint = REGULARISER[scenario.dim] > FAINT_REGULARISER
+        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.effort, faint)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
@@ -340,16 +343,18 @@ class _Run:
                            rounds, extra)
 
 
-def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, effort: Effort):
-    """The loop from ``start_path``; again from ``second``, then polished (to IPOPT's tolerance), while the
-    result is unverified or above ``plan_cost``. Returns the best verified outcome (else the first), its
-    cost breakdown, and the iterations, solve time (s) and rounds of all starts."""
+def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_cost: float, effort: Effort,
+            faint: bool = False):
+    """The loop from ``start_path``; again from ``second``, then polished (to IPOPT's tolerance), then (with
+    ``faint``) from the best result with the regulariser faint, while the result is unverified or above
+    ``plan_cost``. Returns the best verified outcome (else the first), its cost breakdown, and the
+    iterations, solve time (s) and rounds of all starts."""
     out = run(start_path, "the smoothed plan")
     best = [out, cost.evaluate(out.waypoints)]  # each outcome is scored once
     tally = [out.iterations, out.solve_time_s, out.rounds]
 
-    def attempt(path, what: str, note: str, polish: bool = False):
-        alt = run(path, what, polish)
+    def attempt(path, what: str, note: str, polish: bool = False, faint: bool = False):
+        alt = run(path, what, polish, faint)
         tally[0], tally[1], tally[2] = tally[0] + alt.iterations, tally[1] + alt.solve_time_s, tally[2] + alt.rounds
         if not alt.verified:
             return
@@ -371,6 +376,13 @@ def _starts(run, cost, start_path: np.ndarray, second: np.ndarray | None, plan_c
         # smoothed plan, the cold solve run to IPOPT's tolerance (see model.POLISH_OPTIONS).
         attempt(start_path, "the smoothed plan, run to IPOPT's tolerance",
                 "run to IPOPT's tolerance after an acceptable-level stop above the plan's cost", polish=True)
+    if faint and best[0].verified and best[1].objective > plan_cost and not effort.exhausted():
+        # Verified but a hair above the plan: the spacing regulariser (setup.REGULARISER) pulls the spacing
+        # even at a small cost in the true objective, which can decide the comparison with a nearly
+        # straight plan (colony-suite world 9: 0.0255857 against 0.0255842). Once more from that result
+        # with the regulariser faint.
+        attempt(best[0].waypoints, "the best result, regulariser faint",
+                "the best result solved again with the spacing regulariser faint", faint=True)
     return (*best, *tally)
 
 

@@ -7,6 +7,7 @@ and, each round, the separating planes and the terrain bounds around the current
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -29,6 +30,9 @@ waypoint along a straight run changes no cost term, and near that flat direction
 cut-back steps. In 2D 1e-2 gives the direction curvature: 37-46% fewer IPOPT iterations on 60 random
 worlds, weighted cost 0.1-0.4% lower on average, paper_2d's length-only ratio 1.00032 (1.00014 at 1e-5;
 1e-1 gave 1.0036). In 3D it did not pay (1e-2: 6% more iterations, 3e-2: 58% more)."""
+FAINT_REGULARISER = 1e-5
+"""The regulariser's weight for a last start from a 2D result that its pull left above the plan's cost
+(see ``pipeline._starts``): 1e-2 conditions the rounds but charges a little true cost for even spacing."""
 TRUST = 1.0
 """With terrain, each round moves every waypoint at most this many mean spacings horizontally, so that
 the ground bounds of the round (taken over that reach) hold for the whole of each segment."""
@@ -60,8 +64,10 @@ class Setup:
     """
 
     def __init__(self, scenario: Scenario, cost: CostModel, n: int, *, margin: float, l_min: float, l_max: float,
-                 ref_length: float, ipopt_options: dict | None = None, slots: int = SLOTS, samples: int = SAMPLES):
+                 ref_length: float, ipopt_options: dict | None = None, slots: int = SLOTS, samples: int = SAMPLES,
+                 regulariser: float | None = None):
         self.scenario, self.cost, self.n, self.margin = scenario, cost, n, float(margin)
+        self.regulariser = REGULARISER[scenario.dim] if regulariser is None else float(regulariser)
         s = scenario
         dim = s.dim
         terrain = s.terrain
@@ -77,6 +83,12 @@ class Setup:
         self.scale = float(max(s.straight_distance, 1e-9))
         self.l_min, self.l_max, self.ref_length = float(l_min), float(l_max), float(ref_length)
         self.trust = TRUST * self.ref_length / max(n - 1, 1) if (dim == 3 and terrain is not None) else math.inf
+
+    def with_regulariser(self, weight: float) -> Setup:
+        """This setup (same model) with the spacing regulariser at ``weight`` of the cost weights' sum."""
+        out = copy.copy(self)
+        out.regulariser = float(weight)
+        return out
 
     # ---- frames ---------------------------------------------------------------------------------
 
@@ -108,7 +120,7 @@ class Setup:
         p[lay["origin"]] = self.origin
         p[lay["scale"]] = self.scale
         p[lay["coef"]] = (w / cost.normalizer.scales())[: len(TERM_ORDER)]
-        p[lay["reg"]] = REGULARISER[self.scenario.dim] * max(float(np.sum(w[:6])), 1e-12)
+        p[lay["reg"]] = self.regulariser * max(float(np.sum(w[:6])), 1e-12)
         p[lay["L0"]] = max(self.ref_length, 1e-12)
         p[lay["lmin"]], p[lay["lmax"]] = self.l_min, self.l_max
         for name, course in (("start_course", s.start.course_deg), ("attack_course", s.goal.attack_course_deg)):
