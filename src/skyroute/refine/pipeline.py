@@ -325,8 +325,9 @@ class _Run:
 
         first = self.records[0] if self.records else None
         plan_cost = first.cost.objective if first is not None and first.name == "discrete" else math.inf
-        faint = REGULARISER[scenario.dim] > FAINT_REGULARISER
-        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.effort, faint)
+        can_fade = REGULARISER[scenario.dim] > FAINT_REGULARISER  # 3D's regulariser is faint already
+        out, scored, iterations, solve_time, rounds = _starts(run, cost, start_path, second, plan_cost, self.effort,
+                                                              can_fade)
         extra = {"ipopt": out.stats, "return_status": out.return_status, "build_s": out.build_s,
                  "model_built": out.built, "round_log": out.history, "timed_out": out.timed_out,
                  "n_constraints": out.n_constraints, "n_variables": out.n_variables, "planes": out.planes,
