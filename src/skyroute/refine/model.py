@@ -228,21 +228,21 @@ class RefineNLP:
         shared functions, the polishing and capped ones on demand."""
         import casadi as ca
 
-        if (warm, polish, max_iter) not in self._solvers:
-            opts = dict(self.ipopt_options)
-            if warm:
-                opts.update(WARM_OPTIONS)
-            if polish:
-                opts.update(POLISH_OPTIONS)
-            opts.update(dict(self.key.ipopt))
-            if max_iter is not None:
-                opts["max_iter"] = max_iter
-            name = "skyroute_refine" + ("_warm" if warm else "") + ("_polish" if polish else "")
-            solver = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
-            if max_iter is not None:  # one per remaining budget: not kept, or a long study would hoard them
-                return solver
-            self._solvers[warm, polish, max_iter] = solver
-        return self._solvers[warm, polish, max_iter]
+        if max_iter is None and (warm, polish) in self._solvers:
+            return self._solvers[warm, polish]
+        opts = dict(self.ipopt_options)
+        if warm:
+            opts.update(WARM_OPTIONS)
+        if polish:
+            opts.update(POLISH_OPTIONS)
+        opts.update(dict(self.key.ipopt))
+        if max_iter is not None:
+            opts["max_iter"] = max_iter
+        name = "skyroute_refine" + ("_warm" if warm else "") + ("_polish" if polish else "")
+        solver = ca.nlpsol(name, "ipopt", self._nlp, {"ipopt": opts, **self._common_opts})
+        if max_iter is None:  # one per remaining budget is not kept, or a long study would hoard them
+            self._solvers[warm, polish] = solver
+        return solver
 
     def residual_rows(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Constraint values at scaled ``x`` with parameters ``p``."""
